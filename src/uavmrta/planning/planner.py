@@ -7,6 +7,7 @@ other violation would be a solver bug and is raised as such, never written.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping
 from typing import Any
 
@@ -26,6 +27,7 @@ def solve(
     time_limit: float | None = None,
     options: Mapping[str, Any] | None = None,
     progress: Progress | None = None,
+    stop: threading.Event | None = None,
 ) -> tuple[SolveResult, CheckReport]:
     """Return a checked plan of ``problem`` and its check report; same seed, same plan."""
     if solver not in SOLVERS:
@@ -38,7 +40,7 @@ def solve(
         )
     rng = np.random.default_rng(seed)
     result = SOLVERS[solver](
-        problem, rng=rng, time_limit=time_limit, progress=progress, options=options
+        problem, rng=rng, time_limit=time_limit, progress=progress, options=options, stop=stop
     )
     report = check_plan(problem, result.plan)
     if report.ok:

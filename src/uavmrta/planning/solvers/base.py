@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -27,7 +28,12 @@ class SolveResult:
 
 
 class Solver(Protocol):
-    """A solver: deterministic for a given generator, stopping by ``time_limit`` seconds."""
+    """A solver: deterministic for a given generator, stopping by ``time_limit`` seconds.
+
+    ``stop`` is set when the user asks to finish early (the first Ctrl-C): the solver then
+    returns its best plan so far as soon as it can, with ``stats["interrupted"] = True``. A
+    solver that has no plan yet when asked to stop raises `KeyboardInterrupt`.
+    """
 
     def __call__(
         self,
@@ -37,4 +43,5 @@ class Solver(Protocol):
         time_limit: float | None = None,
         progress: Progress | None = None,
         options: Mapping[str, Any] | None = None,
+        stop: threading.Event | None = None,
     ) -> SolveResult: ...

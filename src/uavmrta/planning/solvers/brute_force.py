@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import threading
 import time
 from collections.abc import Mapping
 from functools import cache
@@ -32,6 +33,7 @@ def solve_brute_force(
     time_limit: float | None = None,
     progress: Progress | None = None,
     options: Mapping[str, Any] | None = None,
+    stop: threading.Event | None = None,
 ) -> SolveResult:
     """Return an optimal plan (budgets respected) by enumeration; ValueError if too large."""
     del rng, time_limit, options  # exact and deterministic: nothing to tune

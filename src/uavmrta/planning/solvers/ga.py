@@ -11,6 +11,7 @@ every feasible one, by their total budget excess.
 
 from __future__ import annotations
 
+import threading
 import time
 import tomllib
 from collections.abc import Mapping
@@ -113,6 +114,7 @@ def solve_ga_paper(
     time_limit: float | None = None,
     progress: Progress | None = None,
     options: Mapping[str, Any] | None = None,
+    stop: threading.Event | None = None,
 ) -> SolveResult:
     """Return the best plan of the paper's GA, then 2-opt on each of its routes."""
     params = GAParams.from_mapping(options or {})

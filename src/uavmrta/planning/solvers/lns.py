@@ -11,6 +11,7 @@ worse, so the search walks plateaus. Budgets are never exceeded by a reinsertion
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
@@ -189,6 +190,7 @@ def solve_ga_lns(
     time_limit: float | None = None,
     progress: Progress | None = None,
     options: Mapping[str, Any] | None = None,
+    stop: threading.Event | None = None,
 ) -> SolveResult:
     """Return the paper's GA + 2-opt plan improved by ruin-and-recreate search."""
     options = dict(options or {})

@@ -47,6 +47,7 @@ import logging
 import math
 import os
 import sys
+import threading
 import time
 from collections.abc import Iterator, Mapping
 from dataclasses import asdict, dataclass
@@ -356,6 +357,7 @@ def solve_milp(
     time_limit: float | None = None,
     progress: Progress | None = None,
     options: Mapping[str, Any] | None = None,
+    stop: threading.Event | None = None,
 ) -> SolveResult:
     """Return the MILP's best plan: optimal, or the incumbent at the time limit with its gap.
 

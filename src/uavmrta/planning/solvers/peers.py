@@ -33,6 +33,7 @@ visit, each site listed once. Costs are scaled to integers (``ceil(c * scale)``,
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -122,6 +123,7 @@ def solve_ortools(
     time_limit: float | None = None,
     progress: Progress | None = None,
     options: Mapping[str, Any] | None = None,
+    stop: threading.Event | None = None,
 ) -> SolveResult:
     """Return OR-Tools routing's best plan after guided local search until the time limit."""
     try:
@@ -192,6 +194,7 @@ def solve_pyvrp(
     time_limit: float | None = None,
     progress: Progress | None = None,
     options: Mapping[str, Any] | None = None,
+    stop: threading.Event | None = None,
 ) -> SolveResult:
     """Return PyVRP's best MinSum plan after its hybrid genetic search until the time limit."""
     try:
