@@ -1,7 +1,11 @@
 """The ``uavmrta`` command: thin commands over the library, owning the terminal.
 
 Exit status: 0 success; 1 ``check`` found violations; 2 bad input (mission, instance, plan file or
-option), with a message naming the item; 3 no plan within the budgets was found.
+option), with a message naming the item; 3 no plan within the budgets was found; 130 interrupted
+(Ctrl-C). ``uavmrta plan`` interrupted once still writes its best plan so far, checked, and exits
+130 all the same: the plan is valid but the search did not run its course, and a script that
+chains ``plan && simulate`` should not take it for a finished one. Interrupted twice it writes
+nothing.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ out = Console(highlight=False, soft_wrap=True)
 err = Console(stderr=True, highlight=False)
 
 EXIT_VIOLATIONS, EXIT_BAD_INPUT, EXIT_INFEASIBLE = 1, 2, 3
+EXIT_INTERRUPTED = 130
+"""128 + SIGINT, the shell's status for a command ended by Ctrl-C."""
 
 
 def main() -> None:
@@ -34,7 +40,7 @@ def main() -> None:
         cli.main(standalone_mode=False)
     except click.exceptions.Abort:
         err.print("interrupted")
-        sys.exit(130)
+        sys.exit(EXIT_INTERRUPTED)
     except click.UsageError as exc:
         err.print(f"[red]error:[/red] {escape(exc.format_message())}", soft_wrap=True)
         sys.exit(EXIT_BAD_INPUT)
@@ -130,6 +136,7 @@ def plan(
     """Allocate every task of MISSION (default: the bundled Laugui example) and write the plan."""
     from uavmrta.mission import load_mission
     from uavmrta.planning.instance import load_instance
+    from uavmrta.planning.interrupt import stop_on_interrupt
     from uavmrta.planning.mission_problem import problem_from_mission
     from uavmrta.planning.plan_file import dumps_plan, plan_document, write_plan
     from uavmrta.planning.planner import solve
@@ -162,7 +169,10 @@ def plan(
 
     label = f"{solver} {problem.objective}"
     try:
-        with _progress(label, enabled=not as_json and err.is_terminal) as progress:
+        with (
+            stop_on_interrupt(lambda line: err.print(line, soft_wrap=True)) as stop,
+            _progress(label, enabled=not as_json and err.is_terminal) as progress,
+        ):
             result, report = solve(
                 problem,
                 solver=solver,
@@ -170,9 +180,13 @@ def plan(
                 time_limit=time_limit,
                 options=options,
                 progress=progress,
+                stop=stop,
             )
     except ValueError as exc:  # a solver refusing the problem (brute force on a large one)
         raise click.UsageError(str(exc)) from None
+    except KeyboardInterrupt:  # Ctrl-C twice, or once before the solver had any plan
+        err.print("aborted: no plan written")
+        sys.exit(EXIT_INTERRUPTED)
     document = plan_document(
         problem, result, report, seed=seed, mission=loaded, costs=costs, instance=instance
     )
@@ -180,9 +194,19 @@ def plan(
     write_plan(document, path)
     if as_json:
         click.echo(dumps_plan(document))
-        return
-    _print_summary(document)
-    out.print(f"plan written to [bold]{path}[/bold] (checked: every constraint holds)")
+    else:
+        _print_summary(document)
+        out.print(f"plan written to [bold]{path}[/bold] (checked: every constraint holds)")
+    if stop.is_set():
+        if result.interrupted:
+            note = (
+                f"interrupted after {result.run_time_s:.1f} s: "
+                "this is the best plan found so far, not the search's end"
+            )
+        else:  # a solver that cannot stop early ran to its end
+            note = f"interrupted, but {solver} cannot stop early: this is its finished plan"
+        (err if as_json else out).print(note)
+        sys.exit(EXIT_INTERRUPTED)
 
 
 def _print_summary(document: dict[str, Any]) -> None:

@@ -29,7 +29,12 @@ def solve(
     progress: Progress | None = None,
     stop: threading.Event | None = None,
 ) -> tuple[SolveResult, CheckReport]:
-    """Return a checked plan of ``problem`` and its check report; same seed, same plan."""
+    """Return a checked plan of ``problem`` and its check report; same seed, same plan.
+
+    ``stop`` is handed to the solver: once set, it returns its best plan so far (marked
+    ``result.interrupted``), which is checked like any other, so an interrupted plan that is
+    written is as valid as a finished one.
+    """
     if solver not in SOLVERS:
         raise ValueError(f"unknown solver {solver!r}; solvers: {', '.join(sorted(SOLVERS))}")
     impossible = problem.impossible_tasks()

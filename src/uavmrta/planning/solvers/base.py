@@ -26,6 +26,14 @@ class SolveResult:
     run_time_s: float
     stats: Mapping[str, Any] = field(default_factory=dict)
 
+    @property
+    def interrupted(self) -> bool:
+        """Whether the solver stopped early on ``stop`` (the plan is its best so far).
+
+        Read from ``stats`` so that a solver not yet aware of ``stop`` counts as not interrupted.
+        """
+        return bool(self.stats.get("interrupted", False))
+
 
 class Solver(Protocol):
     """A solver: deterministic for a given generator, stopping by ``time_limit`` seconds.
