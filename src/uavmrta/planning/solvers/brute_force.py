@@ -24,6 +24,7 @@ from uavmrta.planning.solvers.base import Progress, SolveResult
 
 MAX_ASSIGNMENTS = 200_000
 MAX_SITES = 8
+_CHECK_EVERY = 256
 
 
 def solve_brute_force(
@@ -35,9 +36,14 @@ def solve_brute_force(
     options: Mapping[str, Any] | None = None,
     stop: threading.Event | None = None,
 ) -> SolveResult:
-    """Return an optimal plan (budgets respected) by enumeration; ValueError if too large."""
-    del rng, time_limit, options  # exact and deterministic: nothing to tune
+    """Return an optimal plan (budgets respected) by enumeration; ValueError if too large.
+
+    With ``time_limit`` or ``stop``, the best plan of the assignments tried so far, its stats
+    saying ``complete: false`` (no longer a proof of optimality).
+    """
+    del rng, options  # exact and deterministic: nothing to tune
     started = time.perf_counter()
+    deadline = None if time_limit is None else started + time_limit
     choices = [np.flatnonzero(problem.capable[:, t]).tolist() for t in range(problem.num_tasks)]
     count = math.prod(len(c) for c in choices)
     distinct_sites = len(set(problem.task_site.tolist()))
@@ -57,7 +63,16 @@ def solve_brute_force(
 
     best: tuple[tuple[float, float], Plan] | None = None
     least_over: tuple[float, int] | None = None  # (excess, robot) of the least-violating plan
+    interrupted = timed_out = False
     for n, assignment in enumerate(itertools.product(*choices)):
+        if n % _CHECK_EVERY == 0 and n > 0:
+            # A few hundred assignments take milliseconds: checking more often buys nothing.
+            if stop is not None and stop.is_set():
+                interrupted = True
+                break
+            if deadline is not None and time.perf_counter() >= deadline:
+                timed_out = True
+                break
         sites: list[set[int]] = [set() for _ in range(problem.num_robots)]
         for t, k in enumerate(assignment):
             sites[k].add(int(problem.task_site[t]))
@@ -74,12 +89,29 @@ def solve_brute_force(
             best = (key, Plan.of([route for _, route in tours], assignment))
         if progress is not None and n % 1000 == 0:
             progress(n / count, best[0][0])
+    if best is None and interrupted:
+        raise KeyboardInterrupt
+    if best is None and timed_out:
+        raise InfeasibleError(
+            f"brute force found no plan within every budget in {time_limit:g} s "
+            f"({n} of {count} assignments tried)"
+        )
     if best is None:
         assert least_over is not None
         raise InfeasibleError(
             f"no plan within every budget exists (brute force tried all {count}); the closest "
             f"exceeds robot {problem.robot_ids[least_over[1]]}'s budget by {least_over[0]:g}"
         )
+    complete = not (interrupted or timed_out)
     return SolveResult(
-        best[1], "brute-force", {}, time.perf_counter() - started, {"assignments": count}
+        best[1],
+        "brute-force",
+        {},
+        time.perf_counter() - started,
+        {
+            "assignments": count,
+            "tried": count if complete else n,
+            "complete": complete,
+            "interrupted": interrupted,
+        },
     )

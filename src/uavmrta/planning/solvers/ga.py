@@ -137,8 +137,21 @@ def solve_ga_paper(
     half = population // 2
     history = [float(fitness[0, 1])]
     done = 0
+    deadline = None if time_limit is None else started + time_limit
+    # The loop must not start a generation it cannot finish, nor leave 2-opt no time: it stops
+    # when what is left is under the longest generation so far plus a reserve for the polish
+    # (measured as the polish of the initial best, an upper bound: a random plan improves more).
+    polish_reserve = 0.0
+    if deadline is not None and params.two_opt:
+        polish_reserve = _time_one_polish(problem, orders[0], robots[0])
+    longest = 0.0
+    interrupted = False
     for generation in range(generations):
-        if time_limit is not None and time.perf_counter() - started >= time_limit:
+        if stop is not None and stop.is_set():
+            interrupted = True
+            break
+        now = time.perf_counter()
+        if deadline is not None and now + longest + polish_reserve >= deadline:
             break
         mates = rng.permutation(population).reshape(half, 2).astype(np.int64)
         breed(
@@ -166,10 +179,14 @@ def solve_ga_paper(
         orders, robots, fitness = orders[order], robots[order], fitness[order]
         history.append(float(fitness[0, 1]))
         done = generation + 1
+        longest = max(longest, time.perf_counter() - now)
         if progress is not None:
             progress(done / max(generations, 1), float(fitness[0, 1]))
 
-    plan = _polish(problem, orders[:POLISHED], robots[:POLISHED], params.two_opt)
+    # Asked to stop: the best chromosome alone gets 2-opt, which takes milliseconds.
+    polished = 1 if interrupted else POLISHED
+    plan = _polish(problem, orders[:polished], robots[:polished], params.two_opt, deadline, stop)
+    interrupted = interrupted or (stop is not None and stop.is_set())  # during the polish
     return SolveResult(
         plan=plan,
         solver="ga-paper",
@@ -179,16 +196,41 @@ def solve_ga_paper(
             "generations_run": done,
             "evaluations": population * (1 + done),
             "best_by_generation": history,
+            "interrupted": interrupted,
         },
     )
 
 
+def _time_one_polish(
+    problem: ProblemData, order: NDArray[np.int64], robot: NDArray[np.int64]
+) -> float:
+    """Return the seconds that 2-opt of one chromosome's routes takes."""
+    started = time.perf_counter()
+    _polish(problem, order[None], robot[None], True)
+    return time.perf_counter() - started
+
+
 def _polish(
-    problem: ProblemData, orders: NDArray[np.int64], robots: NDArray[np.int64], use_two_opt: bool
+    problem: ProblemData,
+    orders: NDArray[np.int64],
+    robots: NDArray[np.int64],
+    use_two_opt: bool,
+    deadline: float | None = None,
+    stop: threading.Event | None = None,
 ) -> Plan:
-    """Return the best of the given chromosomes once each route has had 2-opt."""
+    """Return the best of the given chromosomes once each route has had 2-opt.
+
+    The first (best-ranked) is always polished; the others only while time is left before
+    ``deadline`` and no stop was asked, so that the polish cannot overrun a time limit by more
+    than one chromosome's 2-opt.
+    """
     best: tuple[tuple[float, float, float], Plan] | None = None
-    for order, robot in zip(orders, robots, strict=True):
+    for n, (order, robot) in enumerate(zip(orders, robots, strict=True)):
+        if n > 0 and (
+            (deadline is not None and time.perf_counter() >= deadline)
+            or (stop is not None and stop.is_set())
+        ):
+            break
         routes, assignment = decode(order, robot, problem.task_site, problem.num_robots)
         if use_two_opt:
             routes = [two_opt(route, problem.cost[k]) for k, route in enumerate(routes)]

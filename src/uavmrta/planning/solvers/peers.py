@@ -54,6 +54,9 @@ _LEG_SCALE = 10**6
 
 _SPAN_COEFFICIENT = 100
 
+_WRAP_UP_S = 0.01
+"""Time kept back from a peer's search for reading its routes back into a plan."""
+
 
 def _missing(package: str, exc: ImportError) -> MissingExtraError:
     return MissingExtraError(
@@ -160,9 +163,20 @@ def solve_ortools(
     search.local_search_metaheuristic = (
         routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
     )
-    left = max(0.01, seconds - (time.perf_counter() - started))
+    if stop is not None:
+        # OR-Tools calls back into Python only at a new solution: that is where it can stop.
+        def finish_if_stopped() -> None:
+            if stop.is_set():
+                routing.solver().FinishCurrentSearch()
+
+        routing.AddAtSolutionCallback(finish_if_stopped)
+    # The time limit covers the search only: the model built so far comes out of it.
+    left = max(0.01, seconds - (time.perf_counter() - started) - _WRAP_UP_S)
     search.time_limit.FromMilliseconds(max(1, int(left * 1000)))
     solution = routing.SolveWithParameters(search)
+    interrupted = stop is not None and stop.is_set()
+    if solution is None and interrupted:
+        raise KeyboardInterrupt
     if solution is None:
         raise InfeasibleError(
             f"OR-Tools found no plan within every budget in {seconds:g} s "
@@ -183,7 +197,7 @@ def solve_ortools(
         solver="ortools",
         params={"time_limit_s": seconds, "span_coefficient": _SPAN_COEFFICIENT, "scale": scale},
         run_time_s=time.perf_counter() - started,
-        stats={"routing_objective": solution.ObjectiveValue()},
+        stats={"routing_objective": solution.ObjectiveValue(), "interrupted": interrupted},
     )
 
 
@@ -199,7 +213,6 @@ def solve_pyvrp(
     """Return PyVRP's best MinSum plan after its hybrid genetic search until the time limit."""
     try:
         import pyvrp
-        from pyvrp.stop import MaxRuntime
     except ImportError as exc:
         raise _missing("pyvrp", exc) from exc
     if options:
@@ -229,10 +242,14 @@ def solve_pyvrp(
     distances: list[Any] = list(matrices)  # PyVRP's stubs want square int matrices
     durations: list[Any] = [np.zeros_like(m) for m in matrices]
     data = model.data().replace(distance_matrices=distances, duration_matrices=durations)
-    left = max(0.01, seconds - (time.perf_counter() - started))
-    result = pyvrp.solve(
-        data, stop=MaxRuntime(left), seed=int(rng.integers(0, 2**31 - 1)), display=False
-    )
+    # An absolute deadline, not MaxRuntime: that starts its clock at its first call, after
+    # PyVRP's initial local search, which takes a second on 100 sites.
+    deadline = started + max(0.01, seconds - _WRAP_UP_S)
+    criterion = _PyVRPStop(deadline, stop)
+    result = pyvrp.solve(data, stop=criterion, seed=int(rng.integers(0, 2**31 - 1)), display=False)
+    interrupted = stop is not None and stop.is_set()
+    if not result.is_feasible() and interrupted:
+        raise KeyboardInterrupt
     if not result.is_feasible():
         raise InfeasibleError(
             f"PyVRP found no plan within every budget and sensor restriction in {seconds:g} s"
@@ -247,5 +264,24 @@ def solve_pyvrp(
         solver="pyvrp",
         params={"time_limit_s": seconds, "scale": scale},
         run_time_s=time.perf_counter() - started,
-        stats={"iterations": result.num_iterations, "pyvrp_cost": result.cost()},
+        stats={
+            "iterations": result.num_iterations,
+            "pyvrp_cost": result.cost(),
+            "interrupted": interrupted,
+        },
     )
+
+
+class _PyVRPStop:
+    """PyVRP's stopping criterion (called with the best cost each iteration): the deadline or
+    the user's stop, whichever comes first."""
+
+    def __init__(self, deadline: float, stop: threading.Event | None) -> None:
+        self.deadline = deadline
+        self.stop = stop
+
+    def __call__(self, best_cost: float) -> bool:
+        del best_cost
+        return time.perf_counter() >= self.deadline or (
+            self.stop is not None and self.stop.is_set()
+        )
