@@ -5,26 +5,42 @@ Variables, per robot r_k (the paper's symbols):
 - ``x[i, j, k]`` (binary): r_k flies from site a_i to a_j. Only arcs between the depot and the
   sites where r_k may do a task (``capable``), at finite cost, exist: the model never visits a
   site without a task of the robot, as every other solver.
+- ``v[i, k]`` (binary): r_k visits a_i; ``v[0, k]``: r_k leaves the depot (flies at all).
 - ``y[t, k]`` (binary, only where r_k is capable of task j_t): r_k performs j_t. The paper's
   equation 7 only asks that *some* robot with the sensor visits the site; explicit assignment
   variables say which one, so the plan assigns every task.
-- ``u[i, k]`` (continuous in [1, n_k], n_k the number of sites r_k may visit): the order of a_i
-  in r_k's tour (MTZ, equation 5).
+- ``u[i, k]`` (MTZ only, continuous in [1, n_k]): the order of a_i in r_k's tour (equation 5).
 - ``z`` (MinMax only): the largest route cost, C_2.
 
 Constraints:
 
 - each task exactly once: ``sum_k y[t, k] = 1``;
-- a task only with a visit: ``y[t, k] <= sum_j x[j, site(t), k]``, and a visit only with a task
-  there (``sum_j x[j, i, k] <= sum_{t at a_i} y[t, k]``), so a route lists the sites of its tasks;
-- flow conservation (equation 4) and at most one visit of each site per robot;
-- **each robot leaves the depot at most once** (``sum_j x[1, j, k] <= 1``): the paper's
-  equation 3 writes ``= 1``, which would force every robot to fly, whereas the paper's own MinSum
-  plan on Laugui uses two of its four robots. An unused robot stays at the depot (empty route);
-  a visited site also needs the robot to leave the depot, a valid cut that tightens the LP;
-- MTZ subtour elimination (equation 5) with the Desrochers-Laporte lifting
-  ``u_i - u_j + n_k x[i, j, k] + (n_k - 2) x[j, i, k] <= n_k - 1``;
-- budgets B_k (equation 6), for robots that have one.
+- degrees (equations 3 and 4): arcs into and out of a_i both sum to ``v[i, k]``; out of the
+  depot to ``v[0, k] <= 1``. The paper's equation 3 writes ``= 1``, which would force every robot
+  to fly, whereas the paper's own MinSum plan on Laugui uses two of its four robots; an unused
+  robot stays at the depot (empty route);
+- linking, each a valid cut that tightens the LP: ``y[t, k] <= v[site(t), k]`` (a task only
+  with a visit), ``v[i, k] <= sum_{t at a_i} y[t, k]`` (a visit only with a task, so a route
+  lists the sites of its tasks), ``v[i, k] <= v[0, k]`` (a visit needs the robot to fly);
+- subtour elimination, by default **generalised subtour elimination constraints** (GSECs)
+  ``sum_{i, j in S} x[i, j, k] <= sum_{i in S - m} v[i, k]`` for every m in S: those of the
+  two-site sets from the start, the others added when a solution shows the subtour S (see
+  below). ``subtours="mtz"`` keeps the earlier model, MTZ with the Desrochers-Laporte lifting
+  ``u_i - u_j + n_k x[i, j, k] + (n_k - 2) x[j, i, k] <= n_k - 1``, whose LP bound is far
+  weaker: it proved the optimum of few random 10-site missions within 1 s
+  (benchmarks/results/milp.md);
+- budgets B_k (equation 6), for robots that have one;
+- symmetry breaking between identical robots (same costs, sensors and budget): the lower index
+  flies if the higher does, and its route costs at least as much. Any plan can be permuted to
+  meet both, so no optimum is lost, and the search does not explore every permutation.
+
+Subtours are eliminated by iterating: solve without the unknown GSECs, find the subtours of the
+integer solution per robot, add their GSECs for every robot whose sites contain them, and solve
+again with the best plan so far as HiGHS's start (``setSolution``), until a solution has none.
+A solution without subtours is a plan; when HiGHS proved it optimal for the relaxed model it is
+optimal for the full one. A solution with subtours is repaired (each robot's sites joined into
+one tour by cheapest insertion) into a plan that may improve the incumbent. Every round's dual
+bound is a bound of the full model (the rounds solve relaxations of it).
 
 Objectives: MinSum minimises C_1 (equation 1). MinMax minimises z subject to z >= each route cost
 (equation 2 made linear); the tie-break by the sum (`plan_key`) is a **second solve**: z is fixed
@@ -32,11 +48,16 @@ at its optimum and the sum minimised, starting from the first solution. A weight
 ``z + w * C_1`` would either be lost within the MIP gap (tiny w) or trade C_2 for C_1 (larger w);
 the second solve runs only when the first proved its optimum and time remains.
 
-A starting solution (the GA's plan by default, or any ``start_plan`` given) is passed to HiGHS
-with ``setSolution``; it gives the branch and bound an incumbent from the first node, so a time
-limit always returns a plan at least as good as the GA's. ``stats`` report ``status``
-(``"optimal"`` or ``"time limit"``), ``objective_bound`` (HiGHS's dual bound on the objective)
-and ``gap`` (relative, as HiGHS defines it: |objective - bound| / |objective|).
+A starting solution (the GA-LNS's plan by default, or any ``start_plan`` given) gives the branch
+and bound an incumbent from the first node, so a time limit always returns a plan at least as
+good as the start. ``stats`` report ``status`` (``"optimal"``, ``"time limit"`` or
+``"interrupted"``), ``objective_bound`` (the best dual bound on the objective) and ``gap``
+(relative, as HiGHS defines it: |objective - bound| / |objective|).
+
+The time limit covers everything (warm start, model building, every round, the second solve):
+HiGHS gets the time left minus a small margin for its own overshoot and the work after it. A
+``stop`` event set during the solve interrupts HiGHS through its interrupt callbacks (checked
+between simplex iterations and MIP nodes) and returns the best plan so far.
 """
 
 from __future__ import annotations
@@ -50,7 +71,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator, Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -59,11 +80,18 @@ from scipy.sparse import coo_matrix
 
 from uavmrta.errors import InfeasibleError, MissingExtraError
 from uavmrta.planning.checker import check_plan
-from uavmrta.planning.plan import Plan, tour_cost
+from uavmrta.planning.plan import Plan, plan_key, tour_cost
 from uavmrta.planning.problem import ProblemData
 from uavmrta.planning.solvers.base import Progress, SolveResult
 
 log = logging.getLogger(__name__)
+
+_MARGIN_SHARE = 0.02
+"""Share of a time limit kept back from HiGHS: its own overshoot of ``time_limit`` and the work
+after it (reading the solution, checking the plan) must fit in the 5% the limit allows."""
+_MARGIN_MIN_S = 0.005
+_ROOT_SHARE = 0.3
+"""At most this share of the time left goes to the LP rounds of GSEC separation."""
 
 
 @dataclass(frozen=True)
@@ -75,10 +103,13 @@ class MILPParams:
     on float costs: brute force and the MILP must agree to 1e-6)."""
     warm_start: str = "ga-lns"
     """Solver whose plan starts the search: "ga-lns", "ga-paper" or "none"."""
-    warm_start_share: float = 0.2
-    """Share of a time limit given to the warm-start solver."""
+    warm_start_share: float = 0.1
+    """Share of a time limit given to the warm-start solver (with GSECs the MILP itself finds
+    good plans fast: time is better spent on the bound)."""
     threads: int = 1
     """HiGHS threads (its MIP search is mostly serial; 1 keeps runs reproducible)."""
+    subtours: str = "gsec"
+    """Subtour elimination: "gsec" (iterative generalised SECs) or "mtz" (the weaker MTZ)."""
 
     @staticmethod
     def from_mapping(options: Mapping[str, Any]) -> MILPParams:
@@ -92,6 +123,8 @@ class MILPParams:
             raise ValueError(
                 f"warm_start must be ga-lns, ga-paper or none, not {params.warm_start}"
             )
+        if params.subtours not in ("gsec", "mtz"):
+            raise ValueError(f"subtours must be gsec or mtz, not {params.subtours}")
         return params
 
 
@@ -101,11 +134,14 @@ class _Model:
 
     arcs: list[NDArray[np.int64]]  # arcs[k]: (n, 2) site pairs (i, j) of robot k
     arc_col: list[NDArray[np.int64]]  # column of each arc
+    arc_lookup: list[dict[tuple[int, int], int]]  # (i, j) -> column, per robot
     nodes: list[NDArray[np.int64]]  # nodes[k]: sites robot k may visit (depot excluded)
-    order_col: list[NDArray[np.int64]]  # column of u[i, k] for each of nodes[k]
+    visit_col: list[dict[int, int]]  # site -> column of v[i, k]; site 0: the robot flies
+    order_col: list[NDArray[np.int64]]  # column of u[i, k] for each of nodes[k] (MTZ only)
     assign_col: dict[tuple[int, int], int]  # (t, k) -> column of y[t, k]
     z_col: int | None
     num_cols: int
+    arc_costs: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
 
 class _Rows:
@@ -143,12 +179,39 @@ class _Rows:
         self.lower.extend([lower] * count)
         self.upper.extend([upper] * count)
 
+    def csr(self, num_cols: int) -> Any:
+        """Return the rows as a CSR matrix (for ``Highs.addRows``)."""
+        if not self.lower:
+            return coo_matrix((0, num_cols)).tocsr()
+        return coo_matrix(
+            (np.concatenate(self.v), (np.concatenate(self.r), np.concatenate(self.c))),
+            shape=(len(self.lower), num_cols),
+        ).tocsr()
 
-def _layout(problem: ProblemData) -> tuple[_Model, _Rows, NDArray[np.float64]]:
-    """Return the columns, the rows and the arc costs of the model of ``problem``."""
+
+def _identical_groups(problem: ProblemData) -> list[list[int]]:
+    """Return the groups (two or more) of robots with the same costs, sensors and budget."""
+    groups: list[list[int]] = []
+    for k in range(problem.num_robots):
+        for group in groups:
+            first = group[0]
+            if (
+                problem.budget[first] == problem.budget[k]
+                and np.array_equal(problem.carries[first], problem.carries[k])
+                and np.array_equal(problem.cost[first], problem.cost[k])
+            ):
+                group.append(k)
+                break
+        else:
+            groups.append([k])
+    return [g for g in groups if len(g) > 1]
+
+
+def _layout(problem: ProblemData, mtz: bool) -> tuple[_Model, _Rows]:
+    """Return the columns and the rows of the model of ``problem``."""
     robots = problem.num_robots
     col = 0
-    arcs, arc_col, nodes, order_col = [], [], [], []
+    arcs, arc_col, arc_lookup, nodes, order_col = [], [], [], [], []
     arc_costs: list[NDArray[np.float64]] = []
     for k in range(robots):
         sites = np.unique(problem.task_site[problem.capable[k]])
@@ -158,12 +221,25 @@ def _layout(problem: ProblemData) -> tuple[_Model, _Rows, NDArray[np.float64]]:
         keep = (i != j) & np.isfinite(problem.cost[k][i, j])
         pairs = np.stack([i[keep], j[keep]], axis=1).astype(np.int64)
         arcs.append(pairs)
-        arc_col.append(np.arange(col, col + len(pairs), dtype=np.int64))
+        cols = np.arange(col, col + len(pairs), dtype=np.int64)
+        arc_col.append(cols)
+        arc_lookup.append(
+            {(int(a), int(b)): int(c) for (a, b), c in zip(pairs.tolist(), cols, strict=True)}
+        )
         arc_costs.append(problem.cost[k][pairs[:, 0], pairs[:, 1]])
         col += len(pairs)
+    visit_col: list[dict[int, int]] = []
     for k in range(robots):
-        order_col.append(np.arange(col, col + len(nodes[k]), dtype=np.int64))
-        col += len(nodes[k])
+        visits = {}
+        if len(nodes[k]):
+            for s in (0, *nodes[k].tolist()):
+                visits[int(s)] = col
+                col += 1
+        visit_col.append(visits)
+    for k in range(robots):
+        count = len(nodes[k]) if mtz else 0
+        order_col.append(np.arange(col, col + count, dtype=np.int64))
+        col += count
     assign_col: dict[tuple[int, int], int] = {}
     for t in range(problem.num_tasks):
         for robot in np.flatnonzero(problem.capable[:, t]):
@@ -173,7 +249,18 @@ def _layout(problem: ProblemData) -> tuple[_Model, _Rows, NDArray[np.float64]]:
     if problem.objective == "minmax":
         z_col = col
         col += 1
-    model = _Model(arcs, arc_col, nodes, order_col, assign_col, z_col, col)
+    model = _Model(
+        arcs,
+        arc_col,
+        arc_lookup,
+        nodes,
+        visit_col,
+        order_col,
+        assign_col,
+        z_col,
+        col,
+        np.concatenate(arc_costs) if arc_costs else np.zeros(0),
+    )
 
     rows = _Rows()
     for t in range(problem.num_tasks):  # each task exactly once
@@ -184,68 +271,219 @@ def _layout(problem: ProblemData) -> tuple[_Model, _Rows, NDArray[np.float64]]:
         n = len(nodes[k])
         if n == 0:
             continue
-        position = {int(s): p for p, s in enumerate(nodes[k])}
-        into: dict[int, list[int]] = {int(s): [] for s in nodes[k]}
-        out_of: dict[int, list[int]] = {0: [], **{int(s): [] for s in nodes[k]}}
-        into[0] = []
+        visit = visit_col[k]
+        into: dict[int, list[int]] = {s: [] for s in visit}
+        out_of: dict[int, list[int]] = {s: [] for s in visit}
         for (a, b), c in zip(pairs.tolist(), cols.tolist(), strict=True):
             out_of[a].append(c)
             into[b].append(c)
-        tasks_at: dict[int, list[int]] = {int(s): [] for s in nodes[k]}
+        tasks_at: dict[int, list[int]] = {s: [] for s in visit}
         for (t, kk), c in assign_col.items():
             if kk == k:
                 tasks_at[int(problem.task_site[t])].append(c)
-        rows.add(out_of[0], 1.0, -math.inf, 1.0)  # leave the depot at most once (eq. 3, <=)
-        for s in (0, *[int(s) for s in nodes[k]]):  # flow conservation (eq. 4)
-            rows.add(out_of[s] + into[s], [1.0] * len(out_of[s]) + [-1.0] * len(into[s]), 0, 0)
-        for s in (int(s) for s in nodes[k]):
-            rows.add(into[s], 1.0, -math.inf, 1.0)  # at most one visit
-            # a visit needs the depot left: sum_in x - sum_out_depot x <= 0
-            rows.add(
-                into[s] + out_of[0], [1.0] * len(into[s]) + [-1.0] * len(out_of[0]), -math.inf, 0.0
-            )
+        for s, v in visit.items():  # degrees (eqs. 3 and 4): in = out = v
+            rows.add([*into[s], v], [1.0] * len(into[s]) + [-1.0], 0.0, 0.0)
+            rows.add([*out_of[s], v], [1.0] * len(out_of[s]) + [-1.0], 0.0, 0.0)
+            if s == 0:
+                continue
+            rows.add([v, visit[0]], [1.0, -1.0], -math.inf, 0.0)  # a visit needs a flight
             # a visit only with a task there
-            rows.add(
-                into[s] + tasks_at[s],
-                [1.0] * len(into[s]) + [-1.0] * len(tasks_at[s]),
-                -math.inf,
-                0.0,
-            )
+            rows.add([v, *tasks_at[s]], [1.0] + [-1.0] * len(tasks_at[s]), -math.inf, 0.0)
             for c in tasks_at[s]:  # a task only with a visit (eq. 7 with assignment)
-                rows.add([c, *into[s]], [1.0] + [-1.0] * len(into[s]), -math.inf, 0.0)
-        # MTZ with Desrochers-Laporte lifting, vectorised over the arcs between task sites
-        inner = (pairs[:, 0] != 0) & (pairs[:, 1] != 0)
-        if inner.any():
-            a, b, c = pairs[inner, 0], pairs[inner, 1], cols[inner]
-            lookup = {
-                (int(p), int(q)): int(cc)
-                for (p, q), cc in zip(pairs.tolist(), cols.tolist(), strict=True)
-            }
-            reverse = np.array(
-                [lookup.get((int(q), int(p)), -1) for p, q in zip(a, b, strict=True)]
-            )
-            ua = order_col[k][[position[int(s)] for s in a]]
-            ub = order_col[k][[position[int(s)] for s in b]]
-            m = len(a)
-            local = np.arange(m, dtype=np.int64)
-            has_rev = reverse >= 0
-            r_ = np.concatenate([local, local, local, local[has_rev]])
-            c_ = np.concatenate([ua, ub, c, reverse[has_rev]])
-            v_ = np.concatenate(
-                [
-                    np.ones(m),
-                    -np.ones(m),
-                    np.full(m, float(n)),
-                    np.full(int(has_rev.sum()), n - 2.0),
-                ]
-            )
-            rows.add_many(r_, c_, v_, m, -math.inf, n - 1.0)
+                rows.add([c, v], [1.0, -1.0], -math.inf, 0.0)
+        lookup = arc_lookup[k]
+        for a, b in itertools.combinations(nodes[k].tolist(), 2):  # GSECs of two-site sets
+            pair = [c for c in (lookup.get((a, b)), lookup.get((b, a))) if c is not None]
+            if len(pair) == 2:
+                for s in (a, b):
+                    rows.add([*pair, visit[s]], [1.0, 1.0, -1.0], -math.inf, 0.0)
+        if mtz:  # MTZ with Desrochers-Laporte lifting, vectorised over arcs between task sites
+            position = {int(s): p for p, s in enumerate(nodes[k])}
+            inner = (pairs[:, 0] != 0) & (pairs[:, 1] != 0)
+            if inner.any():
+                a_, b_, c_arc = pairs[inner, 0], pairs[inner, 1], cols[inner]
+                reverse = np.array(
+                    [lookup.get((int(q), int(p)), -1) for p, q in zip(a_, b_, strict=True)]
+                )
+                ua = order_col[k][[position[int(s)] for s in a_]]
+                ub = order_col[k][[position[int(s)] for s in b_]]
+                m = len(a_)
+                local = np.arange(m, dtype=np.int64)
+                has_rev = reverse >= 0
+                r_ = np.concatenate([local, local, local, local[has_rev]])
+                cc = np.concatenate([ua, ub, c_arc, reverse[has_rev]])
+                v_ = np.concatenate(
+                    [
+                        np.ones(m),
+                        -np.ones(m),
+                        np.full(m, float(n)),
+                        np.full(int(has_rev.sum()), n - 2.0),
+                    ]
+                )
+                rows.add_many(r_, cc, v_, m, -math.inf, n - 1.0)
         costs = arc_costs[k]
         if np.isfinite(problem.budget[k]):  # eq. 6
             rows.add(cols, costs, -math.inf, float(problem.budget[k]))
         if z_col is not None:  # z >= route cost of r_k (eq. 2)
             rows.add([*cols.tolist(), z_col], [*costs.tolist(), -1.0], -math.inf, 0.0)
-    return model, rows, np.concatenate(arc_costs) if arc_costs else np.zeros(0)
+    for group in _identical_groups(problem):
+        for k, k2 in itertools.pairwise(group):
+            if not visit_col[k]:
+                continue
+            # the lower index flies first and flies the longer route: any plan permutes to that
+            rows.add([visit_col[k2][0], visit_col[k][0]], [1.0, -1.0], -math.inf, 0.0)
+            rows.add(
+                [*arc_col[k2].tolist(), *arc_col[k].tolist()],
+                [*arc_costs[k2].tolist(), *(-arc_costs[k]).tolist()],
+                -math.inf,
+                0.0,
+            )
+    return model, rows
+
+
+def _subtours(model: _Model, value: NDArray[np.float64]) -> list[tuple[int, list[int]]]:
+    """Return (robot, sites) of every cycle of the solution that misses the depot."""
+    found = []
+    for k, (pairs, cols) in enumerate(zip(model.arcs, model.arc_col, strict=True)):
+        chosen = pairs[value[cols] > 0.5]
+        successor = {int(a): int(b) for a, b in chosen.tolist()}
+        seen = {0}
+        site = successor.get(0, 0)
+        while site not in seen:
+            seen.add(site)
+            site = successor.get(site, 0)
+        for first in successor:
+            if first in seen:
+                continue
+            cycle = []
+            site = first
+            while site not in seen:
+                seen.add(site)
+                cycle.append(site)
+                site = successor.get(site, first)
+            found.append((k, cycle))
+    return found
+
+
+def _gsec_rows(model: _Model, cycles: list[list[int]]) -> _Rows:
+    """Return the GSECs of each site set, for every robot whose sites contain it."""
+    rows = _Rows()
+    for cycle in cycles:
+        members = set(cycle)
+        for k, nodes in enumerate(model.nodes):
+            if not members <= set(nodes.tolist()):
+                continue
+            lookup, visit = model.arc_lookup[k], model.visit_col[k]
+            inside = [lookup[(a, b)] for a in cycle for b in cycle if (a, b) in lookup]
+            everyone = [visit[s] for s in cycle]
+            for m in cycle:
+                rows.add(
+                    [*inside, *everyone, visit[m]],
+                    [1.0] * len(inside) + [-1.0] * len(everyone) + [1.0],
+                    -math.inf,
+                    0.0,
+                )
+    return rows
+
+
+def _min_cut(
+    capacity: NDArray[np.float64], sink: int, enough: float
+) -> tuple[float, NDArray[np.bool_]]:
+    """Return the max flow from node 0 to ``sink`` (stopping once it reaches ``enough``) and
+    the sink side of a minimum cut (Edmonds-Karp on a dense matrix: a robot has few sites)."""
+    residual = capacity.copy()
+    n = len(residual)
+    flow = 0.0
+    while True:
+        parent = np.full(n, -1)
+        parent[0] = 0
+        queue = [0]
+        for u in queue:
+            for w in np.flatnonzero((residual[u] > 1e-9) & (parent < 0)):
+                parent[w] = u
+                queue.append(int(w))
+            if parent[sink] >= 0:
+                break
+        if parent[sink] < 0 or flow >= enough:
+            return flow, parent < 0
+        path, w = [], sink
+        while w != 0:
+            path.append((int(parent[w]), w))
+            w = int(parent[w])
+        push = min(residual[a, b] for a, b in path)
+        for a, b in path:
+            residual[a, b] -= push
+            residual[b, a] += push
+        flow += push
+
+
+def _separate(model: _Model, value: NDArray[np.float64], tol: float = 1e-4) -> _Rows:
+    """Return the GSECs (cut-set form: arcs into S >= v[m, k] for m in S) that an LP solution
+    violates, one min cut from the depot to each visited site per robot."""
+    rows = _Rows()
+    for k, nodes in enumerate(model.nodes):
+        if not len(nodes):
+            continue
+        stops = np.concatenate([[0], nodes])
+        position = np.zeros(int(stops.max()) + 1, dtype=np.int64)
+        position[stops] = np.arange(len(stops))
+        pairs, cols = model.arcs[k], model.arc_col[k]
+        a, b = position[pairs[:, 0]], position[pairs[:, 1]]
+        capacity = np.zeros((len(stops), len(stops)))
+        capacity[a, b] = value[cols]
+        found: set[tuple[bytes, int]] = set()
+        for p, site in enumerate(nodes.tolist(), start=1):
+            visit = value[model.visit_col[k][site]]
+            if visit < tol:
+                continue
+            flow, sink_side = _min_cut(capacity, p, visit)
+            if flow >= visit - tol or (sink_side.tobytes(), p) in found:
+                continue
+            found.add((sink_side.tobytes(), p))
+            entering = cols[~sink_side[a] & sink_side[b]]
+            rows.add(
+                [*entering.tolist(), model.visit_col[k][site]],
+                [1.0] * len(entering) + [-1.0],
+                0.0,
+                math.inf,
+            )
+    return rows
+
+
+def _repair(problem: ProblemData, model: _Model, value: NDArray[np.float64]) -> Plan | None:
+    """Return the plan of a solution with subtours: each robot's sites in one tour (cheapest
+    insertion into its depot tour), or None when a repaired tour breaks a budget."""
+    assignment = [-1] * problem.num_tasks
+    for (t, k), c in model.assign_col.items():
+        if value[c] > 0.5:
+            assignment[t] = k
+    routes = []
+    for k in range(problem.num_robots):
+        cost = problem.cost[k]
+        route = _depot_tour(model, k, value)
+        wanted = {int(problem.task_site[t]) for t, kk in enumerate(assignment) if kk == k}
+        for site in sorted(wanted - set(route)):
+            stops = [0, *route, 0]
+            extra = [
+                cost[a, site] + cost[site, b] - cost[a, b] for a, b in itertools.pairwise(stops)
+            ]
+            best = int(np.argmin(extra))
+            route.insert(best, site)
+        routes.append(route)
+    plan = Plan.of(routes, assignment)
+    return plan if check_plan(problem, plan).ok else None
+
+
+def _depot_tour(model: _Model, k: int, value: NDArray[np.float64]) -> list[int]:
+    """Return robot k's route: its arcs followed from the depot."""
+    chosen = model.arcs[k][value[model.arc_col[k]] > 0.5]
+    successor = {int(a): int(b) for a, b in chosen.tolist()}
+    route: list[int] = []
+    site = successor.get(0, 0)
+    while site != 0 and len(route) <= len(model.nodes[k]):
+        route.append(site)
+        site = successor.get(site, 0)
+    return route
 
 
 @contextlib.contextmanager
@@ -272,11 +510,24 @@ def _import_highspy() -> Any:
     return highspy
 
 
-def _highs(highspy: Any) -> Any:
-    """Return a silent HiGHS instance."""
+def _highs(highspy: Any, stop: threading.Event | None, threads: int) -> Any:
+    """Return a silent HiGHS instance that interrupts its solve once ``stop`` is set.
+
+    Every instance gets the same ``threads``: HiGHS's thread scheduler is global, and an
+    instance asking for another count than the first one's fails to solve.
+    """
     with _quiet_stdout():
         h = highspy.Highs()
     h.setOptionValue("output_flag", False)
+    h.setOptionValue("threads", threads)
+    if stop is not None:
+
+        def interrupt(event: Any) -> None:
+            if stop.is_set():
+                event.interrupt()
+
+        h.cbSimplexInterrupt += interrupt
+        h.cbMipInterrupt += interrupt
     return h
 
 
@@ -284,16 +535,17 @@ def _start_vector(problem: ProblemData, model: _Model, plan: Plan) -> NDArray[np
     """Return the column values of ``plan`` in the model's layout."""
     value = np.zeros(model.num_cols)
     for k, route in enumerate(plan.routes):
-        lookup = {
-            (int(a), int(b)): int(c)
-            for (a, b), c in zip(model.arcs[k].tolist(), model.arc_col[k].tolist(), strict=True)
-        }
+        lookup = model.arc_lookup[k]
         stops = [0, *route, 0] if route else []
         for a, b in itertools.pairwise(stops):
             value[lookup[(a, b)]] = 1.0
+        for s in route:
+            value[model.visit_col[k][s]] = 1.0
+        if route:
+            value[model.visit_col[k][0]] = 1.0
         order = {int(s): p + 1 for p, s in enumerate(route)}
-        for p, s in enumerate(model.nodes[k]):
-            value[model.order_col[k][p]] = order.get(int(s), 1)
+        for p, c in enumerate(model.order_col[k]):
+            value[c] = order.get(int(model.nodes[k][p]), 1)
     for t, k in enumerate(plan.assignment):
         value[model.assign_col[(t, k)]] = 1.0
     if model.z_col is not None:
@@ -302,25 +554,30 @@ def _start_vector(problem: ProblemData, model: _Model, plan: Plan) -> NDArray[np
 
 
 def _plan_of(problem: ProblemData, model: _Model, value: NDArray[np.float64]) -> Plan:
-    """Return the plan a MILP solution encodes: follow each robot's arcs from the depot."""
-    routes = []
-    for k in range(problem.num_robots):
-        successor = {
-            int(a): int(b)
-            for (a, b), c in zip(model.arcs[k].tolist(), model.arc_col[k].tolist(), strict=True)
-            if value[c] > 0.5
-        }
-        route: list[int] = []
-        site = successor.get(0, 0)
-        while site != 0 and len(route) <= len(model.nodes[k]):
-            route.append(site)
-            site = successor.get(site, 0)
-        routes.append(route)
+    """Return the plan a subtour-free MILP solution encodes."""
+    routes = [_depot_tour(model, k, value) for k in range(problem.num_robots)]
     assignment = [-1] * problem.num_tasks
     for (t, k), c in model.assign_col.items():
         if value[c] > 0.5:
             assignment[t] = k
     return Plan.of(routes, assignment)
+
+
+def _key(problem: ProblemData, plan: Plan) -> tuple[float, float]:
+    return plan_key(
+        problem.objective, [tour_cost(problem.cost[k], r) for k, r in enumerate(plan.routes)]
+    )
+
+
+def _better(key: tuple[float, float], than: tuple[float, float] | None) -> bool:
+    """Return whether a plan key beats another, objectives within HiGHS's tolerance tying (the
+    MinMax second solve may lengthen the longest route by that much to shorten the sum)."""
+    if than is None:
+        return True
+    tol = 1e-9 * abs(than[0]) + 2e-6
+    if key[0] < than[0] - tol:
+        return True
+    return key[0] <= than[0] + tol and key[1] < than[1] - 1e-9 * abs(than[1])
 
 
 def _warm_start_plan(
@@ -329,6 +586,7 @@ def _warm_start_plan(
     options: Mapping[str, Any],
     rng: np.random.Generator,
     time_limit: float | None,
+    stop: threading.Event | None,
 ) -> Plan | None:
     """Return the plan to start from, if any, and only if it is feasible."""
     plan = options.get("start_plan")
@@ -338,7 +596,10 @@ def _warm_start_plan(
 
         start_solver = solve_ga_lns if params.warm_start == "ga-lns" else solve_ga_paper
         limit = None if time_limit is None else time_limit * params.warm_start_share
-        plan = start_solver(problem, rng=rng, time_limit=limit).plan
+        try:
+            plan = start_solver(problem, rng=rng, time_limit=limit, stop=stop).plan
+        except InfeasibleError:
+            plan = None  # the MILP proves infeasibility, or finds a plan the GA missed
     if plan is None:
         return None
     if not isinstance(plan, Plan):
@@ -348,6 +609,220 @@ def _warm_start_plan(
         log.info("starting plan ignored: %s", "; ".join(report.violations))
         return None
     return plan
+
+
+@dataclass
+class _Outcome:
+    """What one (possibly multi-round) solve found."""
+
+    plan: Plan | None
+    status: str  # "optimal", "infeasible", "time limit", "interrupted", or HiGHS's word
+    bound: float
+    nodes: int
+    rounds: int
+    cuts: int
+
+
+class _Solver:
+    """Runs HiGHS on the model, adding GSECs until a solution has no subtour."""
+
+    def __init__(
+        self,
+        highspy: Any,
+        problem: ProblemData,
+        model: _Model,
+        lp: Any,
+        params: MILPParams,
+        seed: int,
+        deadline: float | None,
+        stop: threading.Event | None,
+    ) -> None:
+        self.highspy, self.problem, self.model, self.lp = highspy, problem, model, lp
+        self.params, self.seed, self.deadline, self.stop = params, seed, deadline, stop
+        self.cuts = _Rows()
+
+    def solve(self, start: Plan | None) -> _Outcome:
+        """Return the best plan from ``start`` on (None if none), its status and the bound."""
+        kind = self.highspy.HighsModelStatus
+        h = self._fresh()
+        best, best_key = start, None if start is None else _key(self.problem, start)
+        bound, nodes, rounds = -math.inf, 0, 0
+        while True:
+            if self.stop is not None and self.stop.is_set():
+                return _Outcome(best, "interrupted", bound, nodes, rounds, len(self.cuts.lower))
+            left = self._left()
+            if left is not None and left <= 0:
+                return _Outcome(best, "time limit", bound, nodes, rounds, len(self.cuts.lower))
+            status, info, value = self._run(h, best, left)
+            rounds += 1
+            nodes += int(info.mip_node_count)
+            if status == kind.kInfeasible:
+                return _Outcome(None, "infeasible", bound, nodes, rounds, len(self.cuts.lower))
+            if math.isfinite(info.mip_dual_bound):
+                bound = max(bound, float(info.mip_dual_bound))
+            optimal = status == kind.kOptimal
+            word = (
+                "optimal"
+                if optimal
+                else "interrupted"
+                if status == kind.kInterrupt
+                else "time limit"
+                if status == kind.kTimeLimit
+                else str(getattr(status, "name", status))
+            )
+            if value is None:
+                return _Outcome(best, word, bound, nodes, rounds, len(self.cuts.lower))
+            cycles = _subtours(self.model, value) if self.params.subtours == "gsec" else []
+            plan = (
+                _plan_of(self.problem, self.model, value)
+                if not cycles
+                else _repair(self.problem, self.model, value)
+            )
+            if plan is not None:
+                key = _key(self.problem, plan)
+                if _better(key, best_key):
+                    best, best_key = plan, key
+            if not cycles:
+                return _Outcome(best, word, bound, nodes, rounds, len(self.cuts.lower))
+            new = _gsec_rows(self.model, [c for _, c in cycles])
+            self._add(h, new)
+            if not optimal:
+                return _Outcome(best, word, bound, nodes, rounds, len(self.cuts.lower))
+
+    def root_cuts(self, until: float | None, max_rounds: int = 50) -> float:
+        """Add the GSECs that the LP relaxation violates, round by round, until it violates
+        none (or ``until``); return the last LP bound.
+
+        Without them the relaxation ignores subtours, its bound stays 10-20% below the
+        optimum and the MIP finds one subtour solution after another; the LPs take
+        milliseconds, the separation one small max flow per visited site and robot.
+        """
+        if self.params.subtours != "gsec":
+            return -math.inf
+        integrality = self.lp.integrality_
+        self.lp.integrality_ = []
+        h = _highs(self.highspy, self.stop, self.params.threads)
+        h.passModel(self.lp)
+        self.lp.integrality_ = integrality
+        if self.cuts.lower:
+            self._add(h, self.cuts, keep=False)
+        bound = -math.inf
+        for _ in range(max_rounds):
+            if self.stop is not None and self.stop.is_set():
+                break
+            if until is not None:
+                left = until - time.perf_counter()
+                if left <= 0:
+                    break
+                h.setOptionValue("time_limit", left)
+            h.run()
+            if h.getModelStatus() != self.highspy.HighsModelStatus.kOptimal:
+                break
+            bound = float(h.getInfo().objective_function_value)
+            new = _separate(self.model, np.array(h.getSolution().col_value))
+            if not new.lower:
+                break
+            self._add(h, new)
+        return bound
+
+    def _left(self) -> float | None:
+        return None if self.deadline is None else self.deadline - time.perf_counter()
+
+    def _fresh(self) -> Any:
+        h = _highs(self.highspy, self.stop, self.params.threads)
+        h.passModel(self.lp)
+        h.setOptionValue("mip_rel_gap", self.params.mip_gap)
+        h.setOptionValue("random_seed", self.seed)
+        if self.cuts.lower:
+            self._add(h, self.cuts, keep=False)
+        return h
+
+    def _add(self, h: Any, rows: _Rows, keep: bool = True) -> None:
+        matrix = rows.csr(self.model.num_cols)
+        h.addRows(
+            len(rows.lower),
+            np.array(rows.lower),
+            np.array(rows.upper),
+            matrix.nnz,
+            matrix.indptr[:-1].astype(np.int32),
+            matrix.indices.astype(np.int32),
+            matrix.data,
+        )
+        if keep:
+            for c, v, lo, up in zip(rows.c, rows.v, rows.lower, rows.upper, strict=True):
+                self.cuts.add(c, v, lo, up)
+
+    def _run(
+        self, h: Any, start: Plan | None, left: float | None
+    ) -> tuple[Any, Any, NDArray[np.float64] | None]:
+        """Run HiGHS once from ``start``; return its status, info and solution (if any)."""
+        if left is not None:
+            h.setOptionValue("time_limit", max(left, 1e-3))
+        if start is not None:
+            solution = self.highspy.HighsSolution()
+            solution.col_value = _start_vector(self.problem, self.model, start).tolist()
+            solution.value_valid = True
+            h.setSolution(solution)
+        h.run()
+        info = h.getInfo()
+        found = info.primal_solution_status == 2  # kSolutionStatusFeasible
+        value = np.array(h.getSolution().col_value) if found else None
+        if (
+            start is not None
+            and value is not None
+            and not math.isclose(
+                float(np.dot(self.lp.col_cost_, value)),
+                info.objective_function_value,
+                rel_tol=1e-7,
+                abs_tol=1e-6,
+            )
+        ):
+            # HiGHS 1.16 can report the optimum of a MIP started with setSolution yet return
+            # the start's values; solve again without it rather than return a wrong plan.
+            log.info("HiGHS returned its starting values, not its solution: solving without them")
+            h = self._fresh()
+            return self._run(h, None, self._left())
+        return h.getModelStatus(), info, value
+
+
+def _hlp(highspy: Any, model: _Model, rows: _Rows, problem: ProblemData) -> Any:
+    """Return the HighsLp of the model."""
+    lp = highspy.HighsLp()
+    lp.num_col_ = model.num_cols
+    lp.num_row_ = len(rows.lower)
+    col_cost = np.zeros(model.num_cols)
+    col_lower = np.zeros(model.num_cols)
+    col_upper = np.ones(model.num_cols)
+    integrality = np.full(model.num_cols, highspy.HighsVarType.kInteger)
+    for k, cols in enumerate(model.order_col):
+        col_lower[cols] = 1.0
+        col_upper[cols] = max(1.0, float(len(model.nodes[k])))
+        integrality[cols] = highspy.HighsVarType.kContinuous
+    all_arc_cols = np.concatenate(model.arc_col) if model.arc_col else np.zeros(0, np.int64)
+    if model.z_col is not None:
+        # z is at least every task's cheapest round trip: a free bound for the LP
+        round_trip = problem.cost[:, 0, problem.task_site] + problem.cost[:, problem.task_site, 0]
+        round_trip = np.where(problem.capable, round_trip, np.inf)
+        col_lower[model.z_col] = float(round_trip.min(axis=0).max()) if problem.num_tasks else 0.0
+        col_upper[model.z_col] = math.inf
+        integrality[model.z_col] = highspy.HighsVarType.kContinuous
+        col_cost[model.z_col] = 1.0
+    else:
+        col_cost[all_arc_cols] = model.arc_costs
+    lp.col_cost_ = col_cost
+    lp.col_lower_ = col_lower
+    lp.col_upper_ = col_upper
+    lp.row_lower_ = np.array(rows.lower)
+    lp.row_upper_ = np.array(rows.upper)
+    lp.integrality_ = integrality.tolist()
+    matrix = rows.csr(model.num_cols).tocsc()
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = matrix.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = matrix.indices.astype(np.int32)
+    lp.a_matrix_.value_ = matrix.data
+    lp.a_matrix_.num_col_ = lp.num_col_
+    lp.a_matrix_.num_row_ = lp.num_row_
+    return lp
 
 
 def solve_milp(
@@ -362,149 +837,88 @@ def solve_milp(
     """Return the MILP's best plan: optimal, or the incumbent at the time limit with its gap.
 
     Raise `InfeasibleError` when HiGHS proves that no plan meets every budget, or finds no plan
-    before the time limit.
+    before the time limit; `KeyboardInterrupt` when ``stop`` is set before any plan exists.
     """
     options = dict(options or {})
     params = MILPParams.from_mapping(options)
     started = time.perf_counter()
+    deadline = None
+    if time_limit is not None:
+        deadline = started + time_limit - max(_MARGIN_MIN_S, _MARGIN_SHARE * time_limit)
     highspy = _import_highspy()
-    start = _warm_start_plan(problem, params, options, rng, time_limit)
+    start = _warm_start_plan(problem, params, options, rng, time_limit, stop)
     start_objective = None
     if start is not None:
-        costs = [tour_cost(problem.cost[k], r) for k, r in enumerate(start.routes)]
-        start_objective = max(costs) if problem.objective == "minmax" else sum(costs)
+        start_objective = _key(problem, start)[0]
 
-    model, rows, arc_costs = _layout(problem)
-    lp = highspy.HighsLp()
-    lp.num_col_ = model.num_cols
-    lp.num_row_ = len(rows.lower)
-    col_cost = np.zeros(model.num_cols)
-    col_lower = np.zeros(model.num_cols)
-    col_upper = np.ones(model.num_cols)
-    integrality = np.full(model.num_cols, highspy.HighsVarType.kInteger)
-    all_arc_cols = np.concatenate(model.arc_col) if model.arc_col else np.zeros(0, np.int64)
-    for k, cols in enumerate(model.order_col):
-        col_lower[cols] = 1.0
-        col_upper[cols] = max(1.0, float(len(model.nodes[k])))
-        integrality[cols] = highspy.HighsVarType.kContinuous
-    if model.z_col is not None:
-        # z is at least every task's cheapest round trip: a free bound for the LP
-        round_trip = problem.cost[:, 0, problem.task_site] + problem.cost[:, problem.task_site, 0]
-        round_trip = np.where(problem.capable, round_trip, np.inf)
-        col_lower[model.z_col] = float(round_trip.min(axis=0).max()) if problem.num_tasks else 0.0
-        col_upper[model.z_col] = math.inf
-        integrality[model.z_col] = highspy.HighsVarType.kContinuous
-        col_cost[model.z_col] = 1.0
-    else:
-        col_cost[all_arc_cols] = arc_costs
-    lp.col_cost_ = col_cost
-    lp.col_lower_ = col_lower
-    lp.col_upper_ = col_upper
-    lp.row_lower_ = np.array(rows.lower)
-    lp.row_upper_ = np.array(rows.upper)
-    lp.integrality_ = integrality.tolist()
-    matrix = coo_matrix(
-        (np.concatenate(rows.v), (np.concatenate(rows.r), np.concatenate(rows.c))),
-        shape=(lp.num_row_, lp.num_col_),
-    ).tocsc()
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = matrix.indptr.astype(np.int32)
-    lp.a_matrix_.index_ = matrix.indices.astype(np.int32)
-    lp.a_matrix_.value_ = matrix.data
-    lp.a_matrix_.num_col_ = lp.num_col_
-    lp.a_matrix_.num_row_ = lp.num_row_
+    model, rows = _layout(problem, mtz=params.subtours == "mtz")
+    lp = _hlp(highspy, model, rows, problem)
     seed = int(rng.integers(0, 2**31 - 1))
-    kind = highspy.HighsModelStatus
-
-    def run(value: NDArray[np.float64] | None) -> tuple[Any, Any, NDArray[np.float64] | None]:
-        """Solve ``lp`` afresh (a modified HiGHS model re-solved kept a stale objective)."""
-        h = _highs(highspy)
-        h.passModel(lp)
-        h.setOptionValue("mip_rel_gap", params.mip_gap)
-        h.setOptionValue("threads", params.threads)
-        h.setOptionValue("random_seed", seed)
-        if time_limit is not None:
-            left = time_limit - (time.perf_counter() - started)
-            h.setOptionValue("time_limit", max(left, 1e-3))
-        if value is not None:
-            solution = highspy.HighsSolution()
-            solution.col_value = value.tolist()
-            solution.value_valid = True
-            h.setSolution(solution)
-        h.run()
-        info = h.getInfo()
-        found = info.primal_solution_status == 2  # kSolutionStatusFeasible
-        solution_value = np.array(h.getSolution().col_value) if found else None
-        if (
-            value is not None
-            and solution_value is not None
-            and not math.isclose(
-                float(np.dot(lp.col_cost_, solution_value)),
-                info.objective_function_value,
-                rel_tol=1e-7,
-                abs_tol=1e-6,
-            )
-        ):
-            # HiGHS 1.16 can report the optimum of a MIP started with setSolution yet return
-            # the start's values; solve again without it rather than return a wrong plan.
-            log.info("HiGHS returned its starting values, not its solution: solving without them")
-            return run(None)
-        return h.getModelStatus(), info, solution_value
-
-    status, info, value = run(None if start is None else _start_vector(problem, model, start))
-    status_text = str(getattr(status, "name", status))
-    if status == kind.kInfeasible:
+    solver = _Solver(highspy, problem, model, lp, params, seed, deadline, stop)
+    now = time.perf_counter()
+    solver.root_cuts(None if deadline is None else now + _ROOT_SHARE * (deadline - now))
+    first = solver.solve(start)
+    if first.status == "infeasible":
         raise InfeasibleError(
             "the MILP proves that no plan meets every budget"
             + ("" if np.isinf(problem.budget).all() else f" (budgets {problem.budget.tolist()})")
         )
-    if value is None:
+    if first.plan is None:
+        if first.status == "interrupted":
+            raise KeyboardInterrupt("the MILP was stopped before it found a plan")
         raise InfeasibleError(
-            f"the MILP found no plan within {time_limit:g} s (HiGHS: {status_text}); "
+            f"the MILP found no plan within {time_limit:g} s (HiGHS: {first.status}); "
             "the model is not proven infeasible: give more time"
             if time_limit is not None
-            else f"the MILP found no plan (HiGHS: {status_text})"
+            else f"the MILP found no plan (HiGHS: {first.status})"
         )
-    optimal = status == kind.kOptimal
-    objective = float(info.objective_function_value)
-    bound = float(info.mip_dual_bound)
-    gap = max(0.0, float(info.mip_gap))
-    nodes = int(info.mip_node_count)
+    plan = first.plan
+    optimal = first.status == "optimal"
+    objective = _key(problem, plan)[0]
+    bound = objective if optimal else min(first.bound, objective)
+    nodes, rounds = first.nodes, first.rounds
+    interrupted = first.status == "interrupted"
     tie_break = "none"
     if model.z_col is not None:
         tie_break = "skipped"
-        left = None if time_limit is None else time_limit - (time.perf_counter() - started)
-        if optimal and (left is None or left > 0.01):
+        left = solver._left()
+        if optimal and (left is None or left > 0.01) and not interrupted:
             # second solve: the sum of route costs, C_2 held at its optimum (HiGHS's row
             # tolerance, 1e-6, lets z sit that far below the longest route: allow as much)
-            lp.col_upper_ = np.where(
-                np.arange(model.num_cols) == model.z_col, objective * (1 + 1e-9) + 2e-6, col_upper
-            )
+            col_upper = np.array(lp.col_upper_)
+            col_upper[model.z_col] = objective * (1 + 1e-9) + 2e-6
+            lp.col_upper_ = col_upper
             second_cost = np.zeros(model.num_cols)
-            second_cost[all_arc_cols] = arc_costs
+            second_cost[np.concatenate(model.arc_col)] = model.arc_costs
             lp.col_cost_ = second_cost
-            second, _second_info, second_value = run(value)
-            if second_value is not None:
-                value = second_value
-            tie_break = "optimal" if second == kind.kOptimal else "time limit"
-    plan = _plan_of(problem, model, value)
+            second = solver.solve(plan)
+            if second.plan is not None:
+                plan = second.plan
+            nodes, rounds = nodes + second.nodes, rounds + second.rounds
+            interrupted = second.status == "interrupted"
+            tie_break = "optimal" if second.status == "optimal" else second.status
+    gap = 0.0 if optimal else (abs(objective - bound) / abs(objective) if objective else 0.0)
     if progress is not None:
         progress(1.0, objective)
+    status = "optimal" if optimal else ("interrupted" if interrupted else "time limit")
     return SolveResult(
         plan=plan,
         solver="milp",
         params=asdict(params),
         run_time_s=time.perf_counter() - started,
         stats={
-            "status": "optimal" if optimal else "time limit",
-            "highs_status": status_text,
+            "status": status,
+            "highs_status": first.status,
             "objective": objective,
             "objective_bound": bound,
             "gap": gap,
             "start_objective": start_objective,
             "nodes": nodes,
+            "rounds": rounds,
+            "subtour_cuts": len(solver.cuts.lower),
             "columns": model.num_cols,
             "rows": len(rows.lower),
             "minmax_tie_break": tie_break,
+            "interrupted": interrupted,
         },
     )
