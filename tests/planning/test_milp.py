@@ -1,6 +1,10 @@
-"""The MILP against brute force, the checker, the GA, a time limit and infeasible budgets."""
+"""The MILP against brute force, the checker, the GA, a time limit, a stop request and
+infeasible budgets; both formulations (route columns, arcs with GSECs) and the earlier MTZ."""
 
 from __future__ import annotations
+
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -12,14 +16,21 @@ from uavmrta.errors import InfeasibleError
 from uavmrta.planning.checker import check_plan
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import ProblemData
+from uavmrta.planning.solvers.milp import solve_milp
 
 COLD = {"warm_start": "none"}  # the MILP on its own: brute force checks the model, not the GA
+MODELS = {
+    "routes": {"formulation": "routes"},
+    "gsec": {"formulation": "arcs"},
+    "mtz": {"formulation": "arcs", "subtours": "mtz"},
+}
 
 
 @pytest.mark.parametrize("seed", range(8))
 @pytest.mark.parametrize("objective", ["minsum", "minmax"])
 @pytest.mark.parametrize("budget_slack", [None, 1.1])
-def test_milp_equals_brute_force_on_tiny_missions(seed, objective, budget_slack):
+@pytest.mark.parametrize("model", list(MODELS))
+def test_milp_equals_brute_force_on_tiny_missions(seed, objective, budget_slack, model):
     problem = random_problem(
         seed,
         sites=6,
@@ -28,13 +39,15 @@ def test_milp_equals_brute_force_on_tiny_missions(seed, objective, budget_slack)
         objective=objective,
         budget_slack=budget_slack,
     )
+    options = {**COLD, **MODELS[model]}
     try:
         _, exact = solve(problem, solver="brute-force")
     except InfeasibleError:
         with pytest.raises(InfeasibleError, match="MILP proves"):
-            solve(problem, solver="milp", options=COLD)
+            solve(problem, solver="milp", options=options)
         return
-    result, report = solve(problem, solver="milp", options=COLD)
+    result, report = solve(problem, solver="milp", options=options)
+    assert result.stats["formulation"] == MODELS[model]["formulation"]
     assert report.objective_value == pytest.approx(exact.objective_value, rel=1e-6)
     assert result.stats["status"] == "optimal"
     assert result.stats["gap"] <= 1e-6
@@ -51,8 +64,9 @@ def test_milp_equals_brute_force_on_tiny_missions(seed, objective, budget_slack)
     robots=st.integers(1, 4),
     objective=st.sampled_from(["minsum", "minmax"]),
     budget_slack=st.sampled_from([None, 1.0, 1.5]),
+    formulation=st.sampled_from(["routes", "arcs"]),
 )
-def test_milp_plans_pass_the_checker(seed, sites, robots, objective, budget_slack):
+def test_milp_plans_pass_the_checker(seed, sites, robots, objective, budget_slack, formulation):
     problem = random_problem(
         seed,
         sites=sites,
@@ -62,7 +76,7 @@ def test_milp_plans_pass_the_checker(seed, sites, robots, objective, budget_slac
         budget_slack=budget_slack,
     )
     try:
-        result, report = solve(problem, solver="milp", options=COLD)
+        result, report = solve(problem, solver="milp", options={**COLD, "formulation": formulation})
     except InfeasibleError:
         return  # proven: budgets too tight for the tasks
     assert report.ok
@@ -90,7 +104,56 @@ def test_a_time_limit_returns_the_incumbent_with_its_gap():
     assert 0 < stats["gap"] <= 1
     assert stats["objective_bound"] <= report.objective_value + 1e-9
     assert report.objective_value <= stats["start_objective"] + 1e-9  # never worse than the GA
+    assert stats["formulation"] == "arcs"  # 31 sites: too many for route columns
     assert result.run_time_s < 1.5 * 1.05 + 0.3  # model building is inside the limit
+
+
+def test_a_stop_request_returns_the_best_plan_so_far():
+    problem = random_problem(5, sites=30, tasks=60, robots=6)
+    stop = threading.Event()
+    timer = threading.Timer(0.3, stop.set)
+    started = time.perf_counter()
+    timer.start()
+    result = solve_milp(
+        problem,
+        rng=np.random.default_rng(0),
+        time_limit=30.0,
+        options={"warm_start": "ga-paper"},
+        stop=stop,
+    )
+    assert time.perf_counter() - started < 10  # far from the 30 s limit
+    assert result.stats["interrupted"] is True
+    assert result.stats["status"] == "interrupted"
+    assert check_plan(problem, result.plan).ok
+
+
+def test_a_stop_before_any_plan_raises_keyboard_interrupt():
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(KeyboardInterrupt):
+        solve_milp(
+            random_problem(2, sites=8, tasks=12, robots=3),
+            rng=np.random.default_rng(0),
+            options=COLD,
+            stop=stop,
+        )
+
+
+def test_identical_robots_keep_the_optimum():
+    # three copies of one robot: symmetry breaking must not cut off the brute-force optimum
+    base = random_problem(3, sites=6, tasks=7, robots=1)
+    for objective in ("minsum", "minmax"):
+        problem = base.replaced(
+            objective=objective,
+            cost=np.repeat(base.cost, 3, axis=0),
+            carries=np.repeat(base.carries, 3, axis=0),
+            budget=np.repeat(base.budget, 3),
+            robot_ids=("a", "b", "c"),
+        )
+        _, exact = solve(problem, solver="brute-force")
+        for model in MODELS.values():
+            _, report = solve(problem, solver="milp", options={**COLD, **model})
+            assert report.objective_value == pytest.approx(exact.objective_value, rel=1e-6)
 
 
 def test_a_given_start_plan_is_used():

@@ -1,5 +1,16 @@
 """The paper's MILP (equations 1 to 7) on HiGHS (``--solver milp``): an optimum, or a bound.
 
+Two formulations of the same problem (``formulation``, default ``"auto"``):
+
+- **route columns** (``"routes"``, chosen when no robot may visit more than `ROUTE_MAX_SITES`
+  sites, as on paper-size missions): a binary column per robot and set of sites it may visit,
+  costed by the cheapest tour of the set (Held-Karp), so tours, flow conservation, subtours and
+  budgets are settled inside the columns; explicit assignment ``y[t, k]`` as below, visits as
+  sums of columns. Its LP relaxation is that of a set partitioning, much tighter than the arc
+  model's: it proves the optimum of every paper-size case of the benchmark within 1 s, where
+  the arc model (GSECs or MTZ) leaves gaps of 5-25% on most (benchmarks/results/milp.md).
+- **arcs** (``"arcs"``, larger missions), the paper's model, described here.
+
 Variables, per robot r_k (the paper's symbols):
 
 - ``x[i, j, k]`` (binary): r_k flies from site a_i to a_j. Only arcs between the depot and the
@@ -90,6 +101,9 @@ _MARGIN_SHARE = 0.02
 """Share of a time limit kept back from HiGHS: its own overshoot of ``time_limit`` and the work
 after it (reading the solution, checking the plan) must fit in the 5% the limit allows."""
 _MARGIN_MIN_S = 0.005
+ROUTE_MAX_SITES = 12
+"""Largest site count of a robot for the route model (2^12 columns per robot, Held-Karp in
+some 50 ms); beyond, the arc model."""
 _ROOT_SHARE = 0.3
 """At most this share of the time left goes to the LP rounds of GSEC separation."""
 
@@ -108,6 +122,9 @@ class MILPParams:
     good plans fast: time is better spent on the bound)."""
     threads: int = 1
     """HiGHS threads (its MIP search is mostly serial; 1 keeps runs reproducible)."""
+    formulation: str = "auto"
+    """ "routes" (a column per site set and robot), "arcs" (the paper's arc model), or "auto":
+    routes when no robot may visit more than `ROUTE_MAX_SITES` sites."""
     subtours: str = "gsec"
     """Subtour elimination: "gsec" (iterative generalised SECs) or "mtz" (the weaker MTZ)."""
 
@@ -123,6 +140,8 @@ class MILPParams:
             raise ValueError(
                 f"warm_start must be ga-lns, ga-paper or none, not {params.warm_start}"
             )
+        if params.formulation not in ("auto", "routes", "arcs"):
+            raise ValueError(f"formulation must be auto, routes or arcs, not {params.formulation}")
         if params.subtours not in ("gsec", "mtz"):
             raise ValueError(f"subtours must be gsec or mtz, not {params.subtours}")
         return params
@@ -142,6 +161,11 @@ class _Model:
     z_col: int | None
     num_cols: int
     arc_costs: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def cost_cols(self) -> NDArray[np.int64]:
+        """Columns that carry a cost, in ``arc_costs`` order."""
+        return np.concatenate(self.arc_col) if self.arc_col else np.zeros(0, np.int64)
 
 
 class _Rows:
@@ -338,6 +362,177 @@ def _layout(problem: ProblemData, mtz: bool) -> tuple[_Model, _Rows]:
                 -math.inf,
                 0.0,
             )
+    return model, rows
+
+
+def _held_karp(cost: NDArray[np.float64], sites: NDArray[np.int64]) -> NDArray[np.float64]:
+    """Return ``dp[mask, j]``: the cheapest path depot -> the sites of ``mask`` -> sites[j]
+    (inf when j is not in mask), by popcount layers vectorised over the masks."""
+    n = len(sites)
+    inner = cost[np.ix_(sites, sites)]
+    dp = np.full((1 << n, n), np.inf)
+    for j in range(n):
+        dp[1 << j, j] = cost[0, sites[j]]
+    masks = np.arange(1 << n)
+    popcount = np.array([bin(m).count("1") for m in range(1 << n)])
+    for size in range(2, n + 1):
+        layer = masks[popcount == size]
+        for j in range(n):
+            sel = layer[((layer >> j) & 1) == 1]
+            prev = sel ^ (1 << j)
+            dp[sel, j] = (dp[prev] + inner[:, j]).min(axis=1)
+    return dp
+
+
+@dataclass
+class _RouteModel:
+    """Route columns: ``lam[k, S]`` (binary) = r_k flies the cheapest tour of the site set S.
+
+    Every set of sites r_k may visit is a column, at the cost of its cheapest tour (Held-Karp),
+    dropped when that breaks r_k's budget: the tours, flow conservation, subtour elimination and
+    the budgets hold inside each column, and the LP relaxation is that of a set partitioning,
+    far tighter than any arc model's (MinMax included). Assignment ``y[t, k]`` as in the arc
+    model; visits are sums of columns. Only for robots with few sites (2^n columns each).
+    """
+
+    nodes: list[NDArray[np.int64]]
+    dp: list[NDArray[np.float64]]
+    col_of: list[dict[int, int]]  # mask -> column, per robot
+    route_col: list[NDArray[np.int64]]
+    route_mask: list[NDArray[np.int64]]
+    assign_col: dict[tuple[int, int], int]
+    z_col: int | None
+    num_cols: int
+    arc_costs: NDArray[np.float64]  # cost of every route column, in route_col order
+    cost_cols: NDArray[np.int64]
+
+    def encode(self, problem: ProblemData, plan: Plan) -> NDArray[np.float64]:
+        value = np.zeros(self.num_cols)
+        longest = 0.0
+        for k, route in enumerate(plan.routes):
+            if not route:
+                continue
+            position = {int(s): p for p, s in enumerate(self.nodes[k])}
+            mask = sum(1 << position[s] for s in set(route))
+            value[self.col_of[k][mask]] = 1.0
+            longest = max(longest, float(self._tour_cost(problem, k, mask)))
+        for t, k in enumerate(plan.assignment):
+            value[self.assign_col[(t, k)]] = 1.0
+        if self.z_col is not None:
+            value[self.z_col] = longest
+        return value
+
+    def _tour_cost(self, problem: ProblemData, k: int, mask: int) -> float:
+        back = problem.cost[k][self.nodes[k], 0]
+        return float((self.dp[k][mask] + back).min())
+
+    def decode(self, problem: ProblemData, value: NDArray[np.float64]) -> Plan:
+        routes = []
+        for k in range(problem.num_robots):
+            chosen = self.route_mask[k][value[self.route_col[k]] > 0.5]
+            routes.append(self._tour(problem, k, int(chosen[0])) if len(chosen) else [])
+        assignment = [-1] * problem.num_tasks
+        for (t, k), c in self.assign_col.items():
+            if value[c] > 0.5:
+                assignment[t] = k
+        return Plan.of(routes, assignment)
+
+    def _tour(self, problem: ProblemData, k: int, mask: int) -> list[int]:
+        """Return the cheapest tour of a site set, backwards through the Held-Karp table."""
+        cost, sites, dp = problem.cost[k], self.nodes[k], self.dp[k]
+        j = int(np.argmin(dp[mask] + cost[sites, 0]))
+        order = []
+        while True:
+            order.append(int(sites[j]))
+            prev = mask ^ (1 << j)
+            if not prev:
+                break
+            j = int(np.argmin(dp[prev] + cost[sites, sites[j]]))
+            mask = prev
+        return order[::-1]
+
+
+def _route_layout(problem: ProblemData) -> tuple[_RouteModel, _Rows]:
+    """Return the route-column model of ``problem`` and its rows."""
+    robots = problem.num_robots
+    col = 0
+    nodes, dps, col_of, route_col, route_mask, costs = [], [], [], [], [], []
+    for k in range(robots):
+        sites = np.unique(problem.task_site[problem.capable[k]]).astype(np.int64)
+        nodes.append(sites)
+        if len(sites) == 0:
+            dps.append(np.zeros((1, 0)))
+            col_of.append({})
+            route_col.append(np.zeros(0, np.int64))
+            route_mask.append(np.zeros(0, np.int64))
+            costs.append(np.zeros(0))
+            continue
+        dp = _held_karp(problem.cost[k], sites)
+        tour = (dp + problem.cost[k][sites, 0]).min(axis=1)
+        tour[0] = np.inf  # the empty set: no column, the robot stays
+        keep = np.isfinite(tour) & (tour <= problem.budget[k] * (1 + 1e-9))
+        masks = np.flatnonzero(keep)
+        dps.append(dp)
+        cols = np.arange(col, col + len(masks), dtype=np.int64)
+        col += len(masks)
+        col_of.append(dict(zip(masks.tolist(), cols.tolist(), strict=True)))
+        route_col.append(cols)
+        route_mask.append(masks)
+        costs.append(tour[masks])
+    assign_col: dict[tuple[int, int], int] = {}
+    for t in range(problem.num_tasks):
+        for robot in np.flatnonzero(problem.capable[:, t]):
+            assign_col[(t, int(robot))] = col
+            col += 1
+    z_col = None
+    if problem.objective == "minmax":
+        z_col = col
+        col += 1
+    model = _RouteModel(
+        nodes,
+        dps,
+        col_of,
+        route_col,
+        route_mask,
+        assign_col,
+        z_col,
+        col,
+        np.concatenate(costs) if costs else np.zeros(0),
+        np.concatenate(route_col) if route_col else np.zeros(0, np.int64),
+    )
+    rows = _Rows()
+    for t in range(problem.num_tasks):  # each task exactly once
+        task_cols = [assign_col[(t, int(k))] for k in np.flatnonzero(problem.capable[:, t])]
+        rows.add(task_cols, 1.0, 1.0, 1.0)
+    for k in range(robots):
+        cols, masks = route_col[k], route_mask[k]
+        if not len(cols):
+            continue
+        rows.add(cols, 1.0, -math.inf, 1.0)  # one tour at most
+        for p, site in enumerate(nodes[k].tolist()):
+            visiting = cols[((masks >> p) & 1) == 1]
+            tasks = [
+                c for (t, kk), c in assign_col.items() if kk == k and problem.task_site[t] == site
+            ]
+            # a visit only with a task there; a task only with a visit
+            rows.add(
+                [*visiting, *tasks], [1.0] * len(visiting) + [-1.0] * len(tasks), -math.inf, 0.0
+            )
+            for c in tasks:
+                rows.add([c, *visiting], [1.0] + [-1.0] * len(visiting), -math.inf, 0.0)
+        if z_col is not None:
+            rows.add([*cols.tolist(), z_col], [*costs[k].tolist(), -1.0], -math.inf, 0.0)
+    for group in _identical_groups(problem):
+        for k, k2 in itertools.pairwise(group):
+            if not len(route_col[k]):
+                continue
+            rows.add(
+                [*route_col[k2], *route_col[k]],
+                [1.0] * len(route_col[k2]) + [-1.0] * len(route_col[k]),
+                -math.inf,
+                0.0,
+            )
+            rows.add([*route_col[k2], *route_col[k]], [*costs[k2], *(-costs[k])], -math.inf, 0.0)
     return model, rows
 
 
@@ -672,11 +867,17 @@ class _Solver:
             )
             if value is None:
                 return _Outcome(best, word, bound, nodes, rounds, len(self.cuts.lower))
-            cycles = _subtours(self.model, value) if self.params.subtours == "gsec" else []
+            routes = isinstance(self.model, _RouteModel)
+            gsec = self.params.subtours == "gsec" and not routes
+            cycles = _subtours(self.model, value) if gsec else []  # type: ignore[arg-type]
             plan = (
-                _plan_of(self.problem, self.model, value)
-                if not cycles
-                else _repair(self.problem, self.model, value)
+                self.model.decode(self.problem, value)
+                if routes
+                else (
+                    _plan_of(self.problem, self.model, value)
+                    if not cycles
+                    else _repair(self.problem, self.model, value)
+                )
             )
             if plan is not None:
                 key = _key(self.problem, plan)
@@ -697,7 +898,7 @@ class _Solver:
         optimum and the MIP finds one subtour solution after another; the LPs take
         milliseconds, the separation one small max flow per visited site and robot.
         """
-        if self.params.subtours != "gsec":
+        if self.params.subtours != "gsec" or isinstance(self.model, _RouteModel):
             return -math.inf
         integrality = self.lp.integrality_
         self.lp.integrality_ = []
@@ -733,6 +934,10 @@ class _Solver:
         h.passModel(self.lp)
         h.setOptionValue("mip_rel_gap", self.params.mip_gap)
         h.setOptionValue("random_seed", self.seed)
+        if isinstance(self.model, _RouteModel):
+            # HiGHS's MIP presolve spends some 2 s on the route model's 10^4 columns (10 sites,
+            # 4 robots) for hardly a reduction: off, the whole solve takes a few tenths
+            h.setOptionValue("presolve", "off")
         if self.cuts.lower:
             self._add(h, self.cuts, keep=False)
         return h
@@ -760,7 +965,11 @@ class _Solver:
             h.setOptionValue("time_limit", max(left, 1e-3))
         if start is not None:
             solution = self.highspy.HighsSolution()
-            solution.col_value = _start_vector(self.problem, self.model, start).tolist()
+            solution.col_value = (
+                self.model.encode(self.problem, start)
+                if isinstance(self.model, _RouteModel)
+                else _start_vector(self.problem, self.model, start)
+            ).tolist()
             solution.value_valid = True
             h.setSolution(solution)
         h.run()
@@ -785,7 +994,7 @@ class _Solver:
         return h.getModelStatus(), info, value
 
 
-def _hlp(highspy: Any, model: _Model, rows: _Rows, problem: ProblemData) -> Any:
+def _hlp(highspy: Any, model: _Model | _RouteModel, rows: _Rows, problem: ProblemData) -> Any:
     """Return the HighsLp of the model."""
     lp = highspy.HighsLp()
     lp.num_col_ = model.num_cols
@@ -794,11 +1003,10 @@ def _hlp(highspy: Any, model: _Model, rows: _Rows, problem: ProblemData) -> Any:
     col_lower = np.zeros(model.num_cols)
     col_upper = np.ones(model.num_cols)
     integrality = np.full(model.num_cols, highspy.HighsVarType.kInteger)
-    for k, cols in enumerate(model.order_col):
+    for k, cols in enumerate(getattr(model, "order_col", [])):
         col_lower[cols] = 1.0
         col_upper[cols] = max(1.0, float(len(model.nodes[k])))
         integrality[cols] = highspy.HighsVarType.kContinuous
-    all_arc_cols = np.concatenate(model.arc_col) if model.arc_col else np.zeros(0, np.int64)
     if model.z_col is not None:
         # z is at least every task's cheapest round trip: a free bound for the LP
         round_trip = problem.cost[:, 0, problem.task_site] + problem.cost[:, problem.task_site, 0]
@@ -808,7 +1016,7 @@ def _hlp(highspy: Any, model: _Model, rows: _Rows, problem: ProblemData) -> Any:
         integrality[model.z_col] = highspy.HighsVarType.kContinuous
         col_cost[model.z_col] = 1.0
     else:
-        col_cost[all_arc_cols] = model.arc_costs
+        col_cost[model.cost_cols] = model.arc_costs
     lp.col_cost_ = col_cost
     lp.col_lower_ = col_lower
     lp.col_upper_ = col_upper
@@ -851,7 +1059,17 @@ def solve_milp(
     if start is not None:
         start_objective = _key(problem, start)[0]
 
-    model, rows = _layout(problem, mtz=params.subtours == "mtz")
+    sites = max(
+        len(np.unique(problem.task_site[problem.capable[k]])) for k in range(problem.num_robots)
+    )
+    formulation = params.formulation
+    if formulation == "auto":
+        formulation = "routes" if sites <= ROUTE_MAX_SITES else "arcs"
+    model: _Model | _RouteModel
+    if formulation == "routes":
+        model, rows = _route_layout(problem)
+    else:
+        model, rows = _layout(problem, mtz=params.subtours == "mtz")
     lp = _hlp(highspy, model, rows, problem)
     seed = int(rng.integers(0, 2**31 - 1))
     solver = _Solver(highspy, problem, model, lp, params, seed, deadline, stop)
@@ -889,7 +1107,7 @@ def solve_milp(
             col_upper[model.z_col] = objective * (1 + 1e-9) + 2e-6
             lp.col_upper_ = col_upper
             second_cost = np.zeros(model.num_cols)
-            second_cost[np.concatenate(model.arc_col)] = model.arc_costs
+            second_cost[model.cost_cols] = model.arc_costs
             lp.col_cost_ = second_cost
             second = solver.solve(plan)
             if second.plan is not None:
@@ -919,6 +1137,7 @@ def solve_milp(
             "columns": model.num_cols,
             "rows": len(rows.lower),
             "minmax_tie_break": tie_break,
+            "formulation": formulation,
             "interrupted": interrupted,
         },
     )
