@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import sys
+import threading
+import time
 
 import pytest
 
@@ -83,3 +85,46 @@ def test_a_missing_extra_exits_2_through_the_cli(monkeypatch, tmp_path, capsys):
     assert exit_.value.code == 2
     assert "uavmrta[peers]" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("when", ["before", "during"])
+@pytest.mark.parametrize("solver", ["ortools", "pyvrp"])
+def test_peers_stop_with_their_best_plan_checked(solver, when):
+    """OR-Tools stops at its next solution, PyVRP at its next iteration: both long before 60 s."""
+    pytest.importorskip(solver)
+    problem = random_problem(5, sites=60, tasks=120, robots=6)
+    stop = threading.Event()
+    if when == "before":
+        stop.set()
+    else:
+        timer = threading.Timer(0.5, stop.set)
+        timer.daemon = True
+        timer.start()
+    started = time.perf_counter()
+    result, report = solve(problem, solver=solver, time_limit=60, stop=stop)
+    assert time.perf_counter() - started < 30
+    assert result.interrupted and report.ok
+
+
+@pytest.mark.parametrize("solver", ["ortools", "pyvrp"])
+def test_peers_not_stopped_are_not_interrupted(solver):
+    pytest.importorskip(solver)
+    result, report = solve(
+        random_problem(5, sites=8, tasks=12, robots=3),
+        solver=solver,
+        time_limit=0.3,
+        stop=threading.Event(),
+    )
+    assert report.ok and not result.interrupted
+
+
+def test_ortools_asked_to_stop_before_its_first_plan_raises_keyboard_interrupt():
+    """Budgets under which OR-Tools finds no plan: stopped, it has none to give."""
+    pytest.importorskip("ortools")
+    problem = random_problem(5, sites=60, tasks=120, robots=6, budget_slack=1.5)
+    with pytest.raises(InfeasibleError):
+        solve(problem, solver="ortools", time_limit=0.5)
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(KeyboardInterrupt):
+        solve(problem, solver="ortools", time_limit=0.5, stop=stop)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import threading
+import time
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -134,3 +137,100 @@ def test_infeasible_budgets_are_reported_with_the_excess():
     )
     with pytest.raises(InfeasibleError, match=r"r0's tour costs 4, over its budget 3 by 1"):
         solve(problem, solver="ga-paper", options=FAST)
+
+
+def _stop(when: str) -> threading.Event:
+    """Return a stop event already set, or set by a timer a moment into the solve."""
+    stop = threading.Event()
+    if when == "before":
+        stop.set()
+    else:
+        timer = threading.Timer(0.3, stop.set)
+        timer.daemon = True
+        timer.start()
+    return stop
+
+
+@pytest.mark.parametrize("when", ["before", "during"])
+def test_ga_paper_stops_with_its_best_plan_checked(when):
+    problem = random_problem(4, sites=40, tasks=80, robots=6)
+    started = time.perf_counter()
+    result, report = solve(
+        problem,
+        solver="ga-paper",
+        options={"generations": 1_000_000},
+        time_limit=60,
+        stop=_stop(when),
+    )
+    assert time.perf_counter() - started < 30  # neither the limit nor the generations ended it
+    assert result.interrupted and report.ok
+    assert result.stats["generations_run"] < 1_000_000
+    if when == "before":
+        assert result.stats["generations_run"] == 0
+
+
+def test_ga_paper_not_stopped_is_not_interrupted_and_keeps_its_seeded_plan():
+    problem = random_problem(4, sites=10, tasks=20, robots=3)
+    a, _ = solve(problem, solver="ga-paper", options=FAST, seed=3)
+    b, _ = solve(problem, solver="ga-paper", options=FAST, seed=3, stop=threading.Event())
+    assert not a.interrupted and not b.interrupted
+    assert a.plan == b.plan and a.stats["generations_run"] == FAST["generations"]
+
+
+def test_ga_paper_ends_by_its_time_limit_with_many_generations_left():
+    problem = random_problem(4, sites=40, tasks=80, robots=6)
+    started = time.perf_counter()
+    result, report = solve(
+        problem, solver="ga-paper", options={"generations": 1_000_000}, time_limit=0.5
+    )
+    assert time.perf_counter() - started < 10  # generous: the benchmark measures the 5%
+    assert report.ok and not result.interrupted
+    assert 0 < result.stats["generations_run"] < 1_000_000
+
+
+def _assignments(problem: ProblemData) -> int:
+    return int(np.prod([problem.capable[:, t].sum() for t in range(problem.num_tasks)]))
+
+
+def test_brute_force_stops_with_the_best_of_the_assignments_tried():
+    problem = random_problem(13, sites=6, tasks=12, robots=3)
+    assert _assignments(problem) > 1000  # more than the 256 tried between checks
+    stop = threading.Event()
+    stop.set()
+    result, report = solve(problem, solver="brute-force", stop=stop)
+    assert result.interrupted and report.ok
+    assert result.stats["complete"] is False
+    assert result.stats["tried"] < result.stats["assignments"]
+    full, _ = solve(problem, solver="brute-force")
+    assert not full.interrupted and full.stats["complete"] is True
+
+
+def test_brute_force_ends_by_its_time_limit_and_says_it_is_incomplete():
+    problem = random_problem(13, sites=6, tasks=12, robots=3)
+    result, report = solve(problem, solver="brute-force", time_limit=1e-6)
+    assert report.ok and not result.interrupted and result.stats["complete"] is False
+
+
+def test_brute_force_asked_to_stop_before_any_plan_fits_raises_keyboard_interrupt():
+    # Robot r0 (tried first) can fly to any one site but not two: every assignment among the
+    # first 256 gives it tasks at several sites and breaks its budget; r1 has no budget.
+    sites = 8
+    angle = np.linspace(0, 2 * np.pi, sites, endpoint=False)
+    xy = np.vstack([[0.0, 0.0], 10 * np.column_stack([np.cos(angle), np.sin(angle)])])
+    distance = np.linalg.norm(xy[:, None] - xy[None, :], axis=2)
+    problem = ProblemData.build(
+        name="one-site-each",
+        objective="minsum",
+        cost=np.stack([distance, distance]),
+        carries=np.ones((2, 2), dtype=bool),
+        task_site=np.repeat(np.arange(1, sites + 1), 2),
+        task_measurement=np.tile([0, 1], sites),
+        budget=np.array([21.0, np.inf]),
+        site_ids=tuple(f"s{i}" for i in range(sites + 1)),
+        robot_ids=("r0", "r1"),
+        measurement_ids=("m0", "m1"),
+    )
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(KeyboardInterrupt):
+        solve(problem, solver="brute-force", stop=stop)
