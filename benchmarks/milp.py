@@ -1,7 +1,7 @@
 """MILP benchmark (run by hand): optimality within 1 s on paper-size missions, time-limit overshoot.
 
-    python benchmarks/milp.py [--seeds N] [--seconds 1] [--options '{"subtours": "mtz"}']
-                              [--overshoot-seeds 1] [--out benchmarks/results/milp.md]
+    python benchmarks/milp.py [--seeds N] [--seconds 1] [--options '{"formulation": "arcs"}']
+                              [--overshoot-seeds 1] [--compare] [--out benchmarks/results/milp.md]
 
 Issue 3's goals for the MILP, measured:
 
@@ -16,7 +16,8 @@ Issue 3's goals for the MILP, measured:
    mission.
 
 Every plan goes through the checker (`uavmrta.planning.planner.solve`). ``--options`` passes
-MILP options (e.g. ``{"subtours": "mtz", "warm_start_share": 0.2}``: the earlier model).
+MILP options (e.g. ``{"formulation": "arcs"}``); ``--compare`` adds the share proven optimal
+of the arc model with GSECs and of the earlier MTZ model on the same cases.
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ from uavmrta.planning.solvers.milp import solve_milp
 
 sys.path.insert(0, str(Path(__file__).parent))
 from quality import euclidean, suite  # the quality benchmark's seeded suite
+
+EARLIER = {"formulation": "arcs", "subtours": "mtz", "warm_start_share": 0.2}
 
 
 def optimality(seeds: int, seconds: float, options: dict[str, object]) -> list[str]:
@@ -136,6 +139,11 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=1.0)
     parser.add_argument("--overshoot-seeds", type=int, default=1)
     parser.add_argument("--options", default="{}")
+    parser.add_argument(
+        "--compare",
+        action="store_true",
+        help="also the share optimal of the arc model (GSECs) and of the earlier MTZ model",
+    )
     parser.add_argument("--out", default="benchmarks/results/milp.md")
     args = parser.parse_args()
     options = json.loads(args.options)
@@ -159,6 +167,13 @@ def main() -> None:
         "",
     ]
     lines += optimality(args.seeds, args.seconds, options)
+    if args.compare:
+        lines += ["## The arc model on the same cases (summary lines)", ""]
+        for label, other in (
+            ("arcs with GSECs", {"formulation": "arcs"}),
+            ("arcs with MTZ, warm start 20% (the earlier model)", EARLIER),
+        ):
+            lines += [f"{label}: " + optimality(args.seeds, args.seconds, other)[-2], ""]
     lines += overshoot(args.overshoot_seeds, options)
     lines += stop_latency(options)
     out = Path(args.out)

@@ -101,9 +101,13 @@ _MARGIN_SHARE = 0.02
 """Share of a time limit kept back from HiGHS: its own overshoot of ``time_limit`` and the work
 after it (reading the solution, checking the plan) must fit in the 5% the limit allows."""
 _MARGIN_MIN_S = 0.005
+_MARGIN_PER_COLUMN_S = 5e-6
+"""HiGHS overran its time limit by up to 0.1 s on a 21 000-column model (50 sites, 8 robots;
+its presolve and the first node do not stop at once): the margin grows with the model."""
 ROUTE_MAX_SITES = 12
 """Largest site count of a robot for the route model (2^12 columns per robot, Held-Karp in
 some 50 ms); beyond, the arc model."""
+_PAIR_GSEC_MAX_SITES = 20
 _ROOT_SHARE = 0.3
 """At most this share of the time left goes to the LP rounds of GSEC separation."""
 
@@ -169,21 +173,23 @@ class _Model:
 
 
 class _Rows:
-    """Accumulates sparse rows as (row, column, value) triplets with their bounds."""
+    """Accumulates sparse rows as (row, column, value) triplets with their bounds (plain lists:
+    the arc model of 50 sites has some 20 000 rows, and numpy per row costs a quarter second)."""
 
     def __init__(self) -> None:
-        self.r: list[NDArray[np.int64]] = []
-        self.c: list[NDArray[np.int64]] = []
-        self.v: list[NDArray[np.float64]] = []
+        self.r: list[int] = []
+        self.c: list[int] = []
+        self.v: list[float] = []
         self.lower: list[float] = []
         self.upper: list[float] = []
 
     def add(self, cols: Any, vals: Any, lower: float, upper: float) -> None:
-        cols = np.asarray(cols, dtype=np.int64)
-        vals = np.broadcast_to(np.asarray(vals, dtype=np.float64), cols.shape)
-        self.r.append(np.full(cols.shape, len(self.lower), dtype=np.int64))
-        self.c.append(cols)
-        self.v.append(vals)
+        cols = [int(c) for c in cols]
+        if isinstance(vals, (int, float)):
+            vals = [float(vals)] * len(cols)
+        self.r.extend([len(self.lower)] * len(cols))
+        self.c.extend(cols)
+        self.v.extend(float(v) for v in vals)
         self.lower.append(lower)
         self.upper.append(upper)
 
@@ -197,18 +203,27 @@ class _Rows:
         upper: float,
     ) -> None:
         """Add ``count`` rows at once: ``rows`` numbers them 0..count-1 locally."""
-        self.r.append(rows + len(self.lower))
-        self.c.append(cols)
-        self.v.append(vals)
+        self.r.extend((rows + len(self.lower)).tolist())
+        self.c.extend(cols.tolist())
+        self.v.extend(vals.tolist())
         self.lower.extend([lower] * count)
         self.upper.extend([upper] * count)
 
+    def extend(self, other: _Rows) -> None:
+        """Append the rows of ``other``."""
+        self.r.extend(r + len(self.lower) for r in other.r)
+        self.c.extend(other.c)
+        self.v.extend(other.v)
+        self.lower.extend(other.lower)
+        self.upper.extend(other.upper)
+
     def csr(self, num_cols: int) -> Any:
         """Return the rows as a CSR matrix (for ``Highs.addRows``)."""
-        if not self.lower:
-            return coo_matrix((0, num_cols)).tocsr()
         return coo_matrix(
-            (np.concatenate(self.v), (np.concatenate(self.r), np.concatenate(self.c))),
+            (
+                np.array(self.v, dtype=np.float64),
+                (np.array(self.r, dtype=np.int64), np.array(self.c, dtype=np.int64)),
+            ),
             shape=(len(self.lower), num_cols),
         ).tocsr()
 
@@ -316,7 +331,11 @@ def _layout(problem: ProblemData, mtz: bool) -> tuple[_Model, _Rows]:
             for c in tasks_at[s]:  # a task only with a visit (eq. 7 with assignment)
                 rows.add([c, v], [1.0, -1.0], -math.inf, 0.0)
         lookup = arc_lookup[k]
-        for a, b in itertools.combinations(nodes[k].tolist(), 2):  # GSECs of two-site sets
+        # GSECs of two-site sets, for robots with few sites: beyond, they are most of the rows
+        # (20 000 on 50 sites and 8 robots) and HiGHS's presolve spends the time limit on them;
+        # the root separation adds those the LP violates
+        pairs_up_front = n <= _PAIR_GSEC_MAX_SITES and not mtz
+        for a, b in itertools.combinations(nodes[k].tolist() if pairs_up_front else [], 2):
             pair = [c for c in (lookup.get((a, b)), lookup.get((b, a))) if c is not None]
             if len(pair) == 2:
                 for s in (a, b):
@@ -705,9 +724,12 @@ def _import_highspy() -> Any:
     return highspy
 
 
-def _highs(highspy: Any, stop: threading.Event | None, threads: int) -> Any:
-    """Return a silent HiGHS instance that interrupts its solve once ``stop`` is set.
+def _highs(highspy: Any, stop: threading.Event | None, threads: int, deadline: float | None) -> Any:
+    """Return a silent HiGHS instance that interrupts its solve once ``stop`` is set or the
+    ``deadline`` (``time.perf_counter()``) has passed.
 
+    The deadline is checked here as well as given as HiGHS's ``time_limit``: on 50 sites HiGHS
+    overran its own limit by up to 0.3 s, its interrupt callbacks come often enough.
     Every instance gets the same ``threads``: HiGHS's thread scheduler is global, and an
     instance asking for another count than the first one's fails to solve.
     """
@@ -715,10 +737,12 @@ def _highs(highspy: Any, stop: threading.Event | None, threads: int) -> Any:
         h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     h.setOptionValue("threads", threads)
-    if stop is not None:
+    if stop is not None or deadline is not None:
 
         def interrupt(event: Any) -> None:
-            if stop.is_set():
+            if (stop is not None and stop.is_set()) or (
+                deadline is not None and time.perf_counter() > deadline
+            ):
                 event.interrupt()
 
         h.cbSimplexInterrupt += interrupt
@@ -856,11 +880,14 @@ class _Solver:
             if math.isfinite(info.mip_dual_bound):
                 bound = max(bound, float(info.mip_dual_bound))
             optimal = status == kind.kOptimal
+            stopped = self.stop is not None and self.stop.is_set()
             word = (
                 "optimal"
                 if optimal
                 else "interrupted"
-                if status == kind.kInterrupt
+                if status == kind.kInterrupt and stopped
+                else "time limit"
+                if status in (kind.kTimeLimit, kind.kInterrupt)
                 else "time limit"
                 if status == kind.kTimeLimit
                 else str(getattr(status, "name", status))
@@ -902,7 +929,7 @@ class _Solver:
             return -math.inf
         integrality = self.lp.integrality_
         self.lp.integrality_ = []
-        h = _highs(self.highspy, self.stop, self.params.threads)
+        h = _highs(self.highspy, self.stop, self.params.threads, until)
         h.passModel(self.lp)
         self.lp.integrality_ = integrality
         if self.cuts.lower:
@@ -930,7 +957,7 @@ class _Solver:
         return None if self.deadline is None else self.deadline - time.perf_counter()
 
     def _fresh(self) -> Any:
-        h = _highs(self.highspy, self.stop, self.params.threads)
+        h = _highs(self.highspy, self.stop, self.params.threads, self.deadline)
         h.passModel(self.lp)
         h.setOptionValue("mip_rel_gap", self.params.mip_gap)
         h.setOptionValue("random_seed", self.seed)
@@ -954,8 +981,7 @@ class _Solver:
             matrix.data,
         )
         if keep:
-            for c, v, lo, up in zip(rows.c, rows.v, rows.lower, rows.upper, strict=True):
-                self.cuts.add(c, v, lo, up)
+            self.cuts.extend(rows)
 
     def _run(
         self, h: Any, start: Plan | None, left: float | None
@@ -1072,9 +1098,13 @@ def solve_milp(
         model, rows = _layout(problem, mtz=params.subtours == "mtz")
     lp = _hlp(highspy, model, rows, problem)
     seed = int(rng.integers(0, 2**31 - 1))
+    if deadline is not None:
+        deadline -= _MARGIN_PER_COLUMN_S * model.num_cols
     solver = _Solver(highspy, problem, model, lp, params, seed, deadline, stop)
     now = time.perf_counter()
-    solver.root_cuts(None if deadline is None else now + _ROOT_SHARE * (deadline - now))
+    root_bound = solver.root_cuts(
+        None if deadline is None else now + _ROOT_SHARE * (deadline - now)
+    )
     first = solver.solve(start)
     if first.status == "infeasible":
         raise InfeasibleError(
@@ -1093,7 +1123,7 @@ def solve_milp(
     plan = first.plan
     optimal = first.status == "optimal"
     objective = _key(problem, plan)[0]
-    bound = objective if optimal else min(first.bound, objective)
+    bound = objective if optimal else min(max(first.bound, root_bound), objective)
     nodes, rounds = first.nodes, first.rounds
     interrupted = first.status == "interrupted"
     tie_break = "none"
