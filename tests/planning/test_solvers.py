@@ -234,3 +234,12 @@ def test_brute_force_asked_to_stop_before_any_plan_fits_raises_keyboard_interrup
     stop.set()
     with pytest.raises(KeyboardInterrupt):
         solve(problem, solver="brute-force", stop=stop)
+
+
+def test_an_interrupted_search_over_budget_says_it_was_interrupted():
+    # Stopped before its first generation, the GA's best random plan breaks these budgets.
+    problem = random_problem(4, sites=40, tasks=80, robots=6, budget_slack=1.5)
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(InfeasibleError, match=r"found before the interrupt \(\d"):
+        solve(problem, solver="ga-paper", stop=stop)

@@ -52,8 +52,11 @@ def solve(
         return result, report
     over = [v for v in report.violations if "over its budget" in v]
     if over and len(over) == len(report.violations):
+        # Stopped early, the search may simply not have reached a plan within the budgets yet.
+        when = f" before the interrupt ({result.run_time_s:.1f} s)" if result.interrupted else ""
         raise InfeasibleError(
-            "no plan within every budget was found; the best plan found breaks: " + "; ".join(over),
+            f"no plan within every budget was found{when}; the best plan found breaks: "
+            + "; ".join(over),
             best=result.plan,
         )
     raise RuntimeError(
