@@ -14,7 +14,8 @@ Euclidean problem it accepts. Each solver first solves a small problem untimed, 
 compilation (cached after the first run on a machine) is not counted. A ratio above 1.05 is an
 overshoot beyond the 5% allowed; far below 1, a solver that stopped early (a MILP proving its
 optimum, say). The machine's load average is printed: other processes on the two cores make
-every solver slower, not only this one.
+every solver slower, not only this one. Then the stop latency on the largest problems: how
+long each solver takes to return once asked to stop (what the first Ctrl-C does).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import os
 import platform
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -38,6 +40,7 @@ from quality import euclidean, suite  # the solution-quality suite
 SOLVERS = ("ga-paper", "ga-lns", "milp", "ortools", "pyvrp", "brute-force")
 GA_UNBOUNDED = {"generations": 1_000_000}
 ALLOWED = 1.05
+STOP_LIMIT = 30.0
 
 
 def cases(sizes: list[int]) -> list[ProblemData]:
@@ -85,6 +88,30 @@ def timed(problem: ProblemData, solver: str, limit: float) -> dict[str, object]:
         ended = f"no plan: {exc}"[:60]
     wall = time.perf_counter() - started
     return {"wall_s": wall, "ratio": wall / limit, "ended": ended}
+
+
+def stop_latency(problem: ProblemData, solver: str, after: float = 1.0) -> dict[str, object]:
+    """Return how long ``solve`` takes to return once ``stop`` is set ``after`` s into it.
+
+    The time limit is ``STOP_LIMIT`` s, so a solver that ignores the stop shows as such.
+    """
+    options = GA_UNBOUNDED if solver == "ga-paper" else None
+    stop = threading.Event()
+    timer = threading.Timer(after, stop.set)
+    started = time.perf_counter()
+    timer.start()
+    try:
+        result, _ = solve(
+            problem, solver=solver, seed=0, time_limit=STOP_LIMIT, options=options, stop=stop
+        )
+        ended = "interrupted" if result.interrupted else "ran to its end"
+    except KeyboardInterrupt:
+        ended = "no plan yet (KeyboardInterrupt)"
+    except InfeasibleError as exc:
+        ended = f"no plan: {exc}"[:60]
+    finally:
+        timer.cancel()
+    return {"latency_s": time.perf_counter() - started - after, "ended": ended}
 
 
 def warm_up(solvers: list[str]) -> None:
@@ -142,6 +169,24 @@ def main() -> None:
                     f"{row['wall_s']:.3f} s = {row['ratio']:.3f} x  {row['ended']}",
                     flush=True,
                 )
+    latencies = []
+    largest = max(sizes)
+    for solver in solvers:
+        if solver == "brute-force":
+            chosen = [brute_force_case()]
+        else:
+            chosen = [p for p in problems if p.num_sites - 1 == largest]
+            if solver == "pyvrp":
+                chosen = [p.with_objective("minsum") for p in chosen]
+        for problem in chosen:
+            row = {"solver": solver, "problem": problem.name, "objective": problem.objective}
+            row.update(stop_latency(problem, solver))
+            latencies.append(row)
+            print(
+                f"{solver:11} {problem.name:28} stop latency {row['latency_s']:.3f} s "
+                f"{row['ended']}",
+                flush=True,
+            )
     load_after = os.getloadavg()
     lines = [
         "# Time-limit benchmark",
@@ -172,6 +217,19 @@ def main() -> None:
             for x in limits
         ]
         lines.append(f"| {solver} | {tasks} | " + " | ".join(values) + " |")
+    lines += [
+        "",
+        f"Stop latency: the seconds from setting ``stop`` (1 s into a solve with a "
+        f"{STOP_LIMIT:g} s limit, as the first Ctrl-C does) to `planner.solve` returning:",
+        "",
+        "| solver | problem | objective | latency s | ended |",
+        "|---|---|---|---|---|",
+    ]
+    for row in latencies:
+        lines.append(
+            f"| {row['solver']} | {row['problem']} | {row['objective']} | "
+            f"{row['latency_s']:.3f} | {row['ended']} |"
+        )
     lines += [
         "",
         "Every measurement:",
