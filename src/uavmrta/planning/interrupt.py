@@ -45,7 +45,8 @@ def stop_on_interrupt(announce: Callable[[str], None]) -> Iterator[threading.Eve
     try:
         yield stop
     finally:
-        signal.signal(signal.SIGINT, previous)
+        # None: the previous handler was not installed from Python; the default is the nearest.
+        signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
     if aborted:
         # The KeyboardInterrupt was raised inside a Python callback of compiled code, which
         # swallowed it (OR-Tools' solution callback does): the abort still holds.
