@@ -1,16 +1,16 @@
-"""Large-neighbourhood search after the paper's GA (``--solver ga-lns``, the default).
+"""``--solver ga-lns`` (the default): the paper's GA, then ruin-and-recreate search.
 
-The paper's GA converges to deep local optima on its own scenario: on Laugui under MinSum it
-ends at 70 in most seeds, where the optimum (68, robots r3 and r4 only) needs three tasks to
-change robot at once. Ruin and recreate makes such moves: remove every task of one robot, or of a
-few random sites, then reinsert each removed task where it costs least (a robot already at the
-site takes it for free), then 2-opt the routes that changed. A move is kept when the plan is not
-worse, so the search walks plateaus. Budgets are never exceeded by a reinsertion.
+The paper's GA converges to deep local optima: on Laugui under MinSum it ends at 70 in most
+seeds, where the optimum (68, robots r3 and r4 only) needs three tasks to change robot at once,
+and at 100 sites its plans cost three times what a routing heuristic finds. Ruin and recreate
+makes the moves it cannot: take tasks out of the plan and put them back where they cost least.
+The search is SISR-style simulated annealing (`uavmrta.planning.solvers.ruin_recreate`, compiled
+with numba); this module prepares its arrays, runs it in chunks of moves so that it can watch
+the clock and the user's stop request, and turns its best arrays back into a `Plan`.
 """
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections.abc import Mapping
@@ -24,104 +24,118 @@ from uavmrta.planning.plan import Plan, plan_key, tour_cost
 from uavmrta.planning.problem import ProblemData
 from uavmrta.planning.solvers.base import Progress, SolveResult
 from uavmrta.planning.solvers.ga import solve_ga_paper
-from uavmrta.planning.solvers.two_opt import two_opt
+from uavmrta.planning.solvers.ruin_recreate import anneal, construct, seed_numba
+
+_CHUNK_SECONDS = 0.02
+"""Wall time of one call into the compiled search: the clock and Ctrl-C are looked at between."""
 
 
 @dataclass(frozen=True)
 class LNSParams:
-    """Tunables of the search after the GA."""
+    """Tunables of the search after the GA (SISR's names where it has them)."""
 
-    iterations: int = 2000
+    iterations: int = 20_000
     """Moves made without a time limit (with one, the search uses its share of it)."""
-    max_removed_sites: int = 4
-    removed_share: float = 0.1
-    """A move removes up to this share of the sites, or ``max_removed_sites`` if more."""
-    start_temperature: float = 0.01
-    """Annealing temperature at the start, as a share of the starting objective."""
-    seconds_share: float = 0.5
+    mean_removed: float = 10.0
+    """SISR's c-bar: the average number of sites a string ruin removes."""
+    max_string: int = 10
+    """SISR's L_max: the longest string of consecutive sites removed from one route."""
+    blink: float = 0.01
+    """Probability of skipping a candidate position while reinserting."""
+    string_weight: float = 0.7
+    random_tasks_weight: float = 0.2
+    whole_routes_weight: float = 0.02
+    """How often a move ruins strings of sites, random tasks, or every task of one to three robots."""
+    start_temperature: float = 0.3
+    end_temperature: float = 0.003
+    """Annealing temperatures, as shares of the starting plan's mean leg cost."""
+    sum_weight: float = 0.01
+    """Under MinMax, the annealed value is the longest route plus this share of the total."""
+    two_opt: bool = True
+    """Run 2-opt on the routes each move changed (SISR itself does not)."""
+    constructions: int = 8
+    """Plans built from nothing before the search; it starts from the best of them and the GA's."""
+    seconds_share: float = 0.8
     """Share of a ``--time-limit`` left to the search; the GA gets the rest."""
 
 
-def _routes_of(
-    problem: ProblemData, assignment: list[int], order: list[list[int]]
-) -> list[list[int]]:
-    """Drop from each route the sites where the robot no longer has a task (-1: unassigned)."""
-    needed: list[set[int]] = [set() for _ in range(problem.num_robots)]
-    for t, k in enumerate(assignment):
-        if k >= 0:
-            needed[k].add(int(problem.task_site[t]))
-    return [[i for i in route if i in needed[k]] for k, route in enumerate(order)]
+@dataclass(frozen=True)
+class _Arrays:
+    """The problem as the compiled search reads it (CSR lists for the per-task loops)."""
+
+    cost: NDArray[np.float64]
+    task_site: NDArray[np.int64]
+    capable: NDArray[np.bool_]
+    site_ptr: NDArray[np.int64]
+    site_tasks: NDArray[np.int64]
+    budget: NDArray[np.float64]
+    penalty: NDArray[np.float64]
+    """Price of leaving a task out: the cheapest round trip to its site, times ten in the search."""
+    neighbours: NDArray[np.int64]
+    depot_distance: NDArray[np.float64]
+
+    @staticmethod
+    def of(problem: ProblemData) -> _Arrays:
+        by_site = np.argsort(problem.task_site, kind="stable").astype(np.int64)
+        site_ptr = np.searchsorted(
+            problem.task_site[by_site], np.arange(problem.num_sites + 1)
+        ).astype(np.int64)
+        # Relatedness of sites: the cheapest any robot flies between them, both ways.
+        proximity = problem.cost.min(axis=0)
+        proximity = np.minimum(proximity, proximity.T)
+        sites = np.arange(1, problem.num_sites)
+        neighbours = np.array(
+            [
+                sites[np.argsort(proximity[s, sites], kind="stable")]
+                for s in range(problem.num_sites)
+            ],
+            dtype=np.int64,
+        ).reshape(problem.num_sites, sites.size)
+        return _Arrays(
+            cost=np.ascontiguousarray(problem.cost, dtype=np.float64),
+            task_site=np.ascontiguousarray(problem.task_site, dtype=np.int64),
+            capable=np.ascontiguousarray(problem.capable),
+            site_ptr=site_ptr,
+            site_tasks=by_site,
+            budget=np.ascontiguousarray(problem.budget, dtype=np.float64),
+            penalty=_round_trips(problem),
+            neighbours=neighbours,
+            depot_distance=np.ascontiguousarray(proximity[0], dtype=np.float64),
+        )
 
 
-def _cheapest_insertion(cost: np.ndarray, route: list[int], site: int) -> tuple[float, int]:
-    """Return (added cost, position) of the best place for ``site`` in ``route``."""
-    stops = np.array([0, *route, 0])
-    before, after = stops[:-1], stops[1:]
-    deltas = cost[before, site] + cost[site, after] - cost[before, after]
-    best = int(np.argmin(deltas))
-    return float(deltas[best]), best
+def _round_trips(problem: ProblemData) -> NDArray[np.float64]:
+    """Return, per task, the cheapest depot -> site -> depot of a robot capable of it."""
+    sites = problem.task_site
+    trips = problem.cost[:, 0, sites] + problem.cost[:, sites, 0]  # [robot, task]
+    return np.where(problem.capable, trips, np.inf).min(axis=0).astype(np.float64)
 
 
-def recreate(
-    problem: ProblemData,
-    assignment: list[int],
-    routes: list[list[int]],
-    removed: list[int],
-    rng: np.random.Generator,
-) -> bool:
-    """Reinsert the removed tasks one by one at their best place; False if one fits nowhere."""
-    costs = [tour_cost(problem.cost[k], r) for k, r in enumerate(routes)]
-    minmax = problem.objective == "minmax"
-    for t in (int(t) for t in rng.permutation(removed)):
-        site = int(problem.task_site[t])
-        best: tuple[tuple[float, float], int, int] | None = None
-        for k in (int(k) for k in np.flatnonzero(problem.capable[:, t])):
-            if site in routes[k]:
-                delta, position = 0.0, -1
-            else:
-                delta, position = _cheapest_insertion(problem.cost[k], routes[k], site)
-            new_cost = costs[k] + delta
-            if new_cost > problem.budget[k] * (1 + 1e-9):
-                continue
-            key = (max(new_cost, max(costs)) if minmax else delta, delta)
-            if best is None or key < best[0]:
-                best = (key, k, position)
-        if best is None:
-            return False
-        _, chosen, position = best
-        assignment[t] = chosen
-        if position >= 0:
-            routes[chosen].insert(position, site)
-            costs[chosen] = tour_cost(problem.cost[chosen], routes[chosen])
-    return True
+def _state_of(problem: ProblemData, plan: Plan) -> tuple[NDArray[Any], ...]:
+    """Return (routes, lens, assign, count, route_cost) of ``plan``."""
+    robots, sites = problem.num_robots, problem.num_sites
+    routes = np.zeros((robots, sites), dtype=np.int64)
+    lens = np.zeros(robots, dtype=np.int64)
+    count = np.zeros((robots, sites), dtype=np.int64)
+    assign = np.asarray(plan.assignment, dtype=np.int64).copy()
+    np.add.at(count, (assign, problem.task_site), 1)
+    route_cost = np.zeros(robots, dtype=np.float64)
+    for k, route in enumerate(plan.routes):
+        lens[k] = len(route)
+        routes[k, : len(route)] = route
+        route_cost[k] = tour_cost(problem.cost[k], route)
+    return routes, lens, assign, count, route_cost
 
 
-def _removal(
-    problem: ProblemData,
-    assignment: list[int],
-    routes: list[list[int]],
-    proximity: NDArray[np.float64],
-    rng: np.random.Generator,
-    params: LNSParams,
-) -> list[int]:
-    """Return the tasks one ruin move takes out: all of one robot's, or those of a few sites
-    chosen at random or close to a random seed site (related removal: sites near each other are
-    the ones a better plan would swap between robots)."""
-    used = [k for k, r in enumerate(routes) if r]
-    draw = rng.random()
-    if used and draw < 0.2:
-        victim = int(rng.choice(used))
-        return [t for t, k in enumerate(assignment) if k == victim]
-    sites = np.unique(problem.task_site)
-    most = max(params.max_removed_sites, int(params.removed_share * sites.size))
-    count = min(sites.size, int(rng.integers(1, most + 1)))
-    if draw < 0.6:
-        chosen = set(rng.choice(sites, size=count, replace=False).tolist())
-    else:
-        seed = int(rng.choice(sites))
-        nearest = sites[np.argsort(proximity[seed, sites], kind="stable")]
-        chosen = set(nearest[:count].tolist())
-    return [t for t in range(problem.num_tasks) if int(problem.task_site[t]) in chosen]
+def _sort_key(problem: ProblemData, route_cost: NDArray[np.float64]) -> tuple[float, ...]:
+    """(cost over budgets, objective, sum): the compiled search's order of plans."""
+    excess = float(np.clip(route_cost - problem.budget, 0.0, None).sum())
+    return (excess, *plan_key(problem.objective, route_cost.tolist()))
+
+
+def _plan_of(state: tuple[NDArray[Any], ...]) -> Plan:
+    routes, lens, assign = state[0], state[1], state[2]
+    return Plan.of([routes[k, : lens[k]].tolist() for k in range(lens.size)], assign.tolist())
 
 
 def improve(
@@ -131,56 +145,76 @@ def improve(
     params: LNSParams,
     deadline: float | None = None,
     progress: Progress | None = None,
-) -> tuple[Plan, int]:
-    """Return a plan no worse than ``plan`` after ruin-and-recreate moves, and the moves made.
+    stop: threading.Event | None = None,
+) -> tuple[Plan, int, bool]:
+    """Return a plan no worse than ``plan``, the moves made, and whether ``stop`` cut it short.
 
-    Acceptance is simulated annealing on the objective: a worse plan is kept with probability
-    exp(-increase / T), T falling geometrically from ``start_temperature`` (a share of the
-    starting objective) to a hundredth of it over the run, so the search leaves local optima
-    early and settles late. The best plan seen is returned. With a ``deadline`` the search runs
-    until it; without one, for ``params.iterations`` moves.
+    With a ``deadline`` the search runs until it (the temperature falls with the time used);
+    without one, for ``params.iterations`` moves, and then the same seed gives the same plan.
     """
-
-    def key_of(routes: list[list[int]]) -> tuple[float, float]:
-        costs = [tour_cost(problem.cost[k], r) for k, r in enumerate(routes)]
-        return plan_key(problem.objective, costs)
-
     started = time.perf_counter()
-    proximity = problem.cost.min(axis=0)
-    assignment = list(plan.assignment)
-    routes = [list(r) for r in plan.routes]
-    current_key = best_key = key_of(routes)
-    best = (assignment, routes)
-    start_t = params.start_temperature * max(current_key[0], 1e-9)
-    iteration = 0
+    arrays = _Arrays.of(problem)
+    minmax = problem.objective == "minmax"
+    order_weights = np.array([4.0, 2.0, 1.0])  # SISR's: random, far first, close first
+    seed_numba(int(rng.integers(2**31 - 1)))
+    current = _state_of(problem, plan)
+    built = tuple(a.copy() for a in current)
+    complete = construct(
+        arrays.cost, arrays.task_site, arrays.capable, arrays.budget, arrays.penalty,
+        arrays.depot_distance, minmax, order_weights, params.blink, params.constructions, built,
+    )  # fmt: skip
+    if complete and _sort_key(problem, built[4]) < _sort_key(problem, current[4]):
+        current = built
+    best = tuple(a.copy() for a in current)
+    start_key = plan_key(problem.objective, current[4].tolist())
+    legs = max(int(current[1].sum()) + int((current[1] > 0).sum()), 1)
+    mean_leg = max(start_key[1] / legs, 1e-9)
+    temperature_start = params.start_temperature * mean_leg
+    ratio = params.end_temperature / params.start_temperature
+    ruin_weights = np.array(
+        [params.string_weight, params.random_tasks_weight, params.whole_routes_weight]
+    )
+    moves_done = 0
+    chunk = 16
+    interrupted = False
     while True:
+        now = time.perf_counter()
         if deadline is not None:
             span = max(deadline - started, 1e-9)
-            fraction = (time.perf_counter() - started) / span
+            fraction = (now - started) / span
+            if fraction >= 1.0:
+                break
         else:
-            fraction = iteration / max(params.iterations, 1)
-        if fraction >= 1.0:
+            left = params.iterations - moves_done
+            if left <= 0:
+                break
+            chunk = min(chunk, left)
+            fraction = moves_done / max(params.iterations, 1)
+        if stop is not None and stop.is_set():
+            interrupted = True
             break
-        iteration += 1
-        temperature = start_t * 0.01**fraction
-        removed = _removal(problem, assignment, routes, proximity, rng, params)
-        out = set(removed)
-        trial_assignment = [-1 if t in out else k for t, k in enumerate(assignment)]
-        trial_routes = _routes_of(problem, trial_assignment, routes)
-        if not recreate(problem, trial_assignment, trial_routes, removed, rng):
-            continue
-        trial_routes = [  # only the routes the move changed can gain from 2-opt
-            r if r == routes[k] else two_opt(r, problem.cost[k]) for k, r in enumerate(trial_routes)
-        ]
-        trial_key = key_of(trial_routes)
-        increase = trial_key[0] - current_key[0]
-        if trial_key <= current_key or rng.random() < math.exp(-increase / max(temperature, 1e-12)):
-            assignment, routes, current_key = trial_assignment, trial_routes, trial_key
-            if current_key < best_key:
-                best, best_key = (assignment, routes), current_key
-        if progress is not None and iteration % 50 == 0:
-            progress(min(fraction, 1.0), best_key[0])
-    return Plan.of(best[1], best[0]), iteration
+        if deadline is not None:
+            chunk = max(1, min(chunk, int(chunk * (deadline - now) / _CHUNK_SECONDS) or 1))
+            end_fraction = min(1.0, fraction + _CHUNK_SECONDS / span)
+        else:
+            end_fraction = (moves_done + chunk) / max(params.iterations, 1)
+        tick = time.perf_counter()
+        anneal(
+            arrays.cost, arrays.task_site, arrays.capable, arrays.site_ptr, arrays.site_tasks,
+            arrays.budget, arrays.penalty, arrays.neighbours, arrays.depot_distance, minmax,
+            ruin_weights, order_weights, params.mean_removed, params.max_string, params.blink,
+            params.sum_weight, params.two_opt, chunk, temperature_start * ratio**fraction,
+            temperature_start * ratio**end_fraction, current, best,
+        )  # fmt: skip
+        moves_done += chunk
+        took = time.perf_counter() - tick
+        if deadline is not None:  # aim each chunk at _CHUNK_SECONDS of work
+            chunk = max(1, int(chunk * min(4.0, _CHUNK_SECONDS / max(took, 1e-6))))
+        else:
+            chunk = min(chunk * 2, 1024)
+        if progress is not None:
+            progress(min(end_fraction, 1.0), plan_key(problem.objective, best[4].tolist())[0])
+    return _plan_of(best), moves_done, interrupted
 
 
 def solve_ga_lns(
@@ -198,24 +232,30 @@ def solve_ga_lns(
     lns = LNSParams(**{k: options.pop(k) for k in own})
     started = time.perf_counter()
     ga_limit = None if time_limit is None else time_limit * (1 - lns.seconds_share)
+    ga_weight = 1 - lns.seconds_share
 
     def ga_progress(fraction: float, best: float) -> None:
         if progress is not None:
-            progress(0.5 * fraction, best)
+            progress(ga_weight * fraction, best)
 
     def lns_progress(fraction: float, best: float) -> None:
         if progress is not None:
-            progress(0.5 + 0.5 * fraction, best)
+            progress(ga_weight + (1 - ga_weight) * fraction, best)
 
     seeded = solve_ga_paper(
-        problem, rng=rng, time_limit=ga_limit, progress=ga_progress, options=options
+        problem, rng=rng, time_limit=ga_limit, progress=ga_progress, options=options, stop=stop
     )
-    deadline = None if time_limit is None else started + time_limit
-    plan, moves = improve(problem, seeded.plan, rng, lns, deadline, lns_progress)
+    interrupted = bool(seeded.stats.get("interrupted", False))
+    plan, moves = seeded.plan, 0
+    if not interrupted:
+        deadline = None if time_limit is None else started + time_limit
+        plan, moves, interrupted = improve(
+            problem, seeded.plan, rng, lns, deadline, lns_progress, stop
+        )
     return SolveResult(
         plan=plan,
         solver="ga-lns",
         params={**seeded.params, **asdict(lns)},
         run_time_s=time.perf_counter() - started,
-        stats={**seeded.stats, "lns_iterations": moves},
+        stats={**seeded.stats, "lns_iterations": moves, "interrupted": interrupted},
     )

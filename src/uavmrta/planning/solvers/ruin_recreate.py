@@ -1,0 +1,606 @@
+"""The compiled core of ``ga-lns``: ruin-and-recreate moves with annealing, in numba.
+
+The search follows SISR (Christiaens and Vanden Berghe, "Slack induction by string removals for
+vehicle routing problems", Transportation Science 54(2), 2020), the simplest method known to
+reach the best vehicle-routing results, adapted to this problem's tasks and per-robot costs:
+
+* ruin removes tasks, never bare sites: a string of consecutive sites from each of a few routes
+  near a random site (all the robot's tasks there go), a few random tasks (so the measurements of
+  one site can change robot one at a time), or every task of one to three robots;
+* recreate puts the removed tasks back, site by site (random order, far from the depot first or
+  close first), each where it adds least to the objective (a robot already at the site takes it
+  for free; budgets are never exceeded), skipping each candidate position with a small "blink"
+  probability so that equal-looking plans are not always rebuilt the same way;
+* 2-opt then runs on the routes the move changed;
+* a trial plan is kept when ``f(trial) < f(current) - T ln U`` (simulated annealing), T falling
+  geometrically over the run; the best plan seen is kept aside.
+
+Plans live in flat arrays so that a move costs microseconds: ``routes[k, :lens[k]]`` the sites
+robot k visits in order (depot left out), ``assign[t]`` the robot of task t, ``count[k, i]`` how
+many of robot k's tasks are at site i (k visits i exactly when it is positive), ``route_cost[k]``.
+The Python driver (`uavmrta.planning.solvers.lns`) calls `anneal` in chunks of moves so that it
+can watch the clock and the user's stop request between them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from uavmrta.planning.solvers.two_opt import _two_opt
+
+_TOLERANCE = 1e-9
+_EXCESS_WEIGHT = 10.0
+
+# Ruin kinds, in the order of their probabilities in `anneal`'s ``ruin_weights``.
+STRING, RANDOM_TASKS, WHOLE_ROUTES = 0, 1, 2
+
+
+@njit(cache=True)
+def seed_numba(seed: int) -> None:
+    """Seed the generator numba's compiled code draws from (separate from numpy's)."""
+    np.random.seed(seed)
+
+
+@njit(cache=True)
+def _route_cost(cost_k: NDArray[np.float64], route: NDArray[np.int64], length: int) -> float:
+    total = 0.0
+    previous = 0
+    for p in range(length):
+        total += cost_k[previous, route[p]]
+        previous = route[p]
+    return total + cost_k[previous, 0]
+
+
+@njit(cache=True)
+def _key(
+    route_cost: NDArray[np.float64],
+    budget: NDArray[np.float64],
+    assign: NDArray[np.int64],
+    penalty: NDArray[np.float64],
+    minmax: bool,
+) -> tuple[float, float, float, float, float]:
+    """Return a plan's sort key: (tasks left out, budget excess, objective, sum of route costs),
+    and last the left-out tasks' penalty (for `_value`, not compared).
+
+    A task is left out when no robot could take it back within its budget: SISR keeps such
+    "absent" customers in the plan at a price rather than rejecting the move, so that the search
+    moves on through tight budgets; every later move tries them again. The excess is positive
+    only when the GA's plan was over a budget (reinsertion never breaks one), and the search
+    then first removes it.
+    """
+    missing = 0.0
+    missing_penalty = 0.0
+    for t in range(assign.shape[0]):
+        if assign[t] < 0:
+            missing += 1.0
+            missing_penalty += penalty[t]
+    excess = 0.0
+    for k in range(route_cost.shape[0]):
+        if route_cost[k] > budget[k] * (1.0 + _TOLERANCE):
+            excess += route_cost[k] - budget[k]
+    total = route_cost.sum()
+    return missing, excess, (route_cost.max() if minmax else total), total, missing_penalty
+
+
+@njit(cache=True)
+def _value(key: tuple[float, float, float, float, float], minmax: bool, sum_weight: float) -> float:
+    """The annealed value of a key: left-out tasks and excess first (by weight), then the
+    objective."""
+    plain = key[2] + sum_weight * key[3] if minmax else key[3]
+    return _EXCESS_WEIGHT * (key[4] + key[1]) + plain
+
+
+@njit(cache=True)
+def _better(
+    a: tuple[float, float, float, float, float], b: tuple[float, float, float, float, float]
+) -> bool:
+    """True when key ``a`` is lower than ``b`` beyond rounding, term by term (penalty aside)."""
+    for i in range(4):
+        scale = _TOLERANCE * max(1.0, abs(b[i]))
+        if a[i] < b[i] - scale:
+            return True
+        if a[i] > b[i] + scale:
+            return False
+    return False
+
+
+@njit(cache=True)
+def _drop_site(routes: NDArray[np.int64], lens: NDArray[np.int64], k: int, site: int) -> None:
+    n = lens[k]
+    p = 0
+    while routes[k, p] != site:
+        p += 1
+    for q in range(p, n - 1):
+        routes[k, q] = routes[k, q + 1]
+    lens[k] = n - 1
+
+
+@njit(cache=True)
+def _unassign(
+    t: int,
+    task_site: NDArray[np.int64],
+    routes: NDArray[np.int64],
+    lens: NDArray[np.int64],
+    assign: NDArray[np.int64],
+    count: NDArray[np.int64],
+    changed: NDArray[np.bool_],
+    removed: NDArray[np.int64],
+    n_removed: int,
+) -> int:
+    """Take task t off its robot (and the site off the route if it was its last task there)."""
+    k = assign[t]
+    site = task_site[t]
+    assign[t] = -1
+    count[k, site] -= 1
+    if count[k, site] == 0:
+        _drop_site(routes, lens, k, site)
+    changed[k] = True
+    removed[n_removed] = t
+    return n_removed + 1
+
+
+@njit(cache=True)
+def _unassign_robot_at(
+    k: int,
+    site: int,
+    site_ptr: NDArray[np.int64],
+    site_tasks: NDArray[np.int64],
+    task_site: NDArray[np.int64],
+    routes: NDArray[np.int64],
+    lens: NDArray[np.int64],
+    assign: NDArray[np.int64],
+    count: NDArray[np.int64],
+    changed: NDArray[np.bool_],
+    removed: NDArray[np.int64],
+    n_removed: int,
+) -> int:
+    """Take off robot k every task it has at ``site``."""
+    for q in range(site_ptr[site], site_ptr[site + 1]):
+        t = site_tasks[q]
+        if assign[t] == k:
+            n_removed = _unassign(
+                t, task_site, routes, lens, assign, count, changed, removed, n_removed
+            )
+    return n_removed
+
+
+@njit(cache=True)
+def _ruin_strings(
+    mean_removed: float,
+    max_string: int,
+    site_ptr: NDArray[np.int64],
+    site_tasks: NDArray[np.int64],
+    task_site: NDArray[np.int64],
+    neighbours: NDArray[np.int64],
+    routes: NDArray[np.int64],
+    lens: NDArray[np.int64],
+    assign: NDArray[np.int64],
+    count: NDArray[np.int64],
+    changed: NDArray[np.bool_],
+    removed: NDArray[np.int64],
+) -> int:
+    """SISR's adjacent string removal: strings of sites from the routes nearest a random site."""
+    robots = lens.shape[0]
+    used = 0
+    total = 0
+    for k in range(robots):
+        if lens[k] > 0:
+            used += 1
+            total += lens[k]
+    if used == 0:
+        return 0
+    string_max = min(float(max_string), total / used)
+    routes_max = 4.0 * mean_removed / (1.0 + string_max) - 1.0
+    routes_to_ruin = min(used, int(np.random.random() * routes_max) + 1)
+    task_seed = task_site[np.random.randint(task_site.shape[0])]
+    ruined = np.zeros(robots, dtype=np.bool_)
+    n_ruined = 0
+    n_removed = 0
+    for c in neighbours[task_seed]:
+        if n_ruined >= routes_to_ruin:
+            break
+        for k in range(robots):
+            if ruined[k] or count[k, c] == 0:
+                continue
+            n = lens[k]
+            p = 0
+            while routes[k, p] != c:
+                p += 1
+            longest = min(float(n), string_max)
+            length = int(np.random.random() * longest) + 1
+            first = max(0, p - length + 1)
+            last = min(p, n - length)
+            start = first + np.random.randint(last - first + 1)
+            sites = routes[k, start : start + length].copy()
+            for site in sites:
+                n_removed = _unassign_robot_at(
+                    k, site, site_ptr, site_tasks, task_site, routes, lens, assign, count,
+                    changed, removed, n_removed,
+                )  # fmt: skip
+            ruined[k] = True
+            n_ruined += 1
+            break
+    return n_removed
+
+
+@njit(cache=True)
+def _ruin_random_tasks(
+    mean_removed: float,
+    task_site: NDArray[np.int64],
+    routes: NDArray[np.int64],
+    lens: NDArray[np.int64],
+    assign: NDArray[np.int64],
+    count: NDArray[np.int64],
+    changed: NDArray[np.bool_],
+    removed: NDArray[np.int64],
+) -> int:
+    tasks = assign.shape[0]
+    wanted = min(tasks, int(np.random.random() * 2.0 * mean_removed) + 1)
+    n_removed = 0
+    for t in np.random.permutation(tasks)[:wanted]:
+        if assign[t] < 0:
+            continue
+        n_removed = _unassign(
+            t, task_site, routes, lens, assign, count, changed, removed, n_removed
+        )
+    return n_removed
+
+
+@njit(cache=True)
+def _ruin_routes(
+    task_site: NDArray[np.int64],
+    routes: NDArray[np.int64],
+    lens: NDArray[np.int64],
+    assign: NDArray[np.int64],
+    count: NDArray[np.int64],
+    changed: NDArray[np.bool_],
+    removed: NDArray[np.int64],
+) -> int:
+    """Take every task off one, two or three random robots that have some.
+
+    Emptying two routes at once lets a robot carrying both their sensors take over both: one
+    at a time, each route's tasks go back to a specialist that is cheaper per task.
+    """
+    used = np.flatnonzero(lens > 0)
+    if used.size == 0:
+        return 0
+    wanted = 1 + int(np.random.random() < 0.5) + int(np.random.random() < 0.25)
+    victims = np.random.permutation(used)[: min(wanted, used.size)]
+    n_removed = 0
+    for t in range(assign.shape[0]):
+        if assign[t] >= 0 and np.any(victims == assign[t]):
+            n_removed = _unassign(
+                t, task_site, routes, lens, assign, count, changed, removed, n_removed
+            )
+    return n_removed
+
+
+@njit(cache=True)
+def _insertion_order(
+    removed: NDArray[np.int64],
+    n_removed: int,
+    task_site: NDArray[np.int64],
+    depot_distance: NDArray[np.float64],
+    order_weights: NDArray[np.float64],
+) -> NDArray[np.int64]:
+    """Order the removed tasks site by site: random sites, far from the depot first, or close
+    first; the tasks of one site stay together so that the second can join the first's robot."""
+    tasks = removed[:n_removed]
+    draw = np.random.random() * order_weights.sum()
+    site_key = np.random.random(depot_distance.shape[0])
+    if draw >= order_weights[0]:
+        sign = -1.0 if draw < order_weights[0] + order_weights[1] else 1.0
+        site_key = sign * depot_distance + 1e-9 * site_key
+    key = np.empty(n_removed, dtype=np.float64)
+    jitter = np.random.random(n_removed)
+    for q in range(n_removed):
+        site = task_site[tasks[q]]
+        # sites far apart in key, tasks of one site adjacent in random order
+        key[q] = site_key[site] * 1e6 + site + 1e-3 * jitter[q]
+    return tasks[np.argsort(key)]
+
+
+@njit(cache=True)
+def _cheapest_position(
+    cost_k: NDArray[np.float64], route: NDArray[np.int64], n: int, site: int, blink: float
+) -> tuple[float, int]:
+    """Return (added cost, position) of the cheapest place for ``site`` in a route, each
+    position but the first priced skipped with probability ``blink``."""
+    delta = np.inf
+    position = -1
+    for p in range(n + 1):
+        if delta < np.inf and np.random.random() < blink:
+            continue
+        before = route[p - 1] if p > 0 else 0
+        after = route[p] if p < n else 0
+        d = cost_k[before, site] + cost_k[site, after] - cost_k[before, after]
+        if d < delta:
+            delta = d
+            position = p
+    return delta, position
+
+
+@njit(cache=True)
+def _recreate(
+    order: NDArray[np.int64],
+    cost: NDArray[np.float64],
+    task_site: NDArray[np.int64],
+    capable: NDArray[np.bool_],
+    budget: NDArray[np.float64],
+    minmax: bool,
+    blink: float,
+    routes: NDArray[np.int64],
+    lens: NDArray[np.int64],
+    assign: NDArray[np.int64],
+    count: NDArray[np.int64],
+    route_cost: NDArray[np.float64],
+    changed: NDArray[np.bool_],
+) -> None:
+    """Put the tasks of ``order`` back, site by site; a task no robot can take within its budget
+    stays out (``assign`` -1).
+
+    A robot already at the site takes what it can do for free. The rest go to the robot whose
+    visit costs least per task it can take there, all of them at once: a robot carrying every
+    sensor a site needs is then priced as one visit, not as the first of several. Under MinMax
+    the longest route after the visit comes first.
+    """
+    robots = lens.shape[0]
+    q = 0
+    while q < order.size:
+        site = task_site[order[q]]
+        end = q
+        while end < order.size and task_site[order[end]] == site:
+            end += 1
+        pending = order[q:end]
+        done = np.zeros(pending.size, dtype=np.bool_)
+        left = pending.size
+        for i in range(pending.size):
+            for k in range(robots):
+                if count[k, site] > 0 and capable[k, pending[i]]:
+                    assign[pending[i]] = k
+                    count[k, site] += 1
+                    done[i] = True
+                    left -= 1
+                    break
+        while left > 0:
+            highest = route_cost.max()
+            best_key0 = np.inf
+            best_key1 = np.inf
+            best_robot = -1
+            best_position = -1
+            for k in range(robots):
+                covered = 0
+                for i in range(pending.size):
+                    if not done[i] and capable[k, pending[i]]:
+                        covered += 1
+                if covered == 0:
+                    continue
+                delta, position = _cheapest_position(cost[k], routes[k], lens[k], site, blink)
+                new_cost = route_cost[k] + delta
+                if new_cost > budget[k] * (1.0 + _TOLERANCE):
+                    continue
+                per_task = delta / covered
+                key0 = max(new_cost, highest) if minmax else per_task
+                if key0 < best_key0 - _TOLERANCE or (
+                    key0 <= best_key0 + _TOLERANCE and per_task < best_key1
+                ):
+                    best_key0, best_key1 = key0, per_task
+                    best_robot, best_position = k, position
+            if best_robot < 0:
+                break  # left out: fits no budget now; the next moves try again
+            k = best_robot
+            for i in range(pending.size):
+                if not done[i] and capable[k, pending[i]]:
+                    assign[pending[i]] = k
+                    count[k, site] += 1
+                    done[i] = True
+                    left -= 1
+            n = lens[k]
+            for p in range(n, best_position, -1):
+                routes[k, p] = routes[k, p - 1]
+            routes[k, best_position] = site
+            lens[k] = n + 1
+            route_cost[k] = _route_cost(cost[k], routes[k], lens[k])
+            changed[k] = True
+        q = end
+
+
+@njit(cache=True)
+def _polish_changed(
+    cost: NDArray[np.float64],
+    routes: NDArray[np.int64],
+    lens: NDArray[np.int64],
+    route_cost: NDArray[np.float64],
+    changed: NDArray[np.bool_],
+) -> None:
+    """2-opt the changed routes and price them again."""
+    for k in range(lens.shape[0]):
+        if not changed[k]:
+            continue
+        n = lens[k]
+        if n >= 3:
+            tour = np.zeros(n + 2, dtype=np.int64)
+            tour[1 : n + 1] = routes[k, :n]
+            _two_opt(tour, cost[k])
+            routes[k, :n] = tour[1 : n + 1]
+        route_cost[k] = _route_cost(cost[k], routes[k], n)
+
+
+@njit(cache=True)
+def anneal(
+    cost: NDArray[np.float64],
+    task_site: NDArray[np.int64],
+    capable: NDArray[np.bool_],
+    site_ptr: NDArray[np.int64],
+    site_tasks: NDArray[np.int64],
+    budget: NDArray[np.float64],
+    penalty: NDArray[np.float64],
+    neighbours: NDArray[np.int64],
+    depot_distance: NDArray[np.float64],
+    minmax: bool,
+    ruin_weights: NDArray[np.float64],
+    order_weights: NDArray[np.float64],
+    mean_removed: float,
+    max_string: int,
+    blink: float,
+    sum_weight: float,
+    two_opt: bool,
+    moves: int,
+    temperature_start: float,
+    temperature_end: float,
+    current: tuple[
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.float64],
+    ],
+    best: tuple[
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.float64],
+    ],
+) -> int:
+    """Make ``moves`` ruin-and-recreate moves from ``current``; update ``best`` in place.
+
+    ``current`` and ``best`` are (routes, lens, assign, count, route_cost). The temperature
+    falls geometrically from ``temperature_start`` to ``temperature_end`` over the moves. Under
+    MinMax the annealed value is max + ``sum_weight`` x sum, so that moves shortening the other
+    routes are not invisible. Returns how many moves were accepted.
+    """
+    routes, lens, assign, count, route_cost = current
+    best_routes, best_lens, best_assign, best_count, best_cost = best
+    robots = lens.shape[0]
+    trial_routes = routes.copy()
+    trial_lens = lens.copy()
+    trial_assign = assign.copy()
+    trial_count = count.copy()
+    trial_cost = route_cost.copy()
+    removed = np.empty(assign.shape[0], dtype=np.int64)
+    left_out = np.flatnonzero(assign < 0)
+    changed = np.zeros(robots, dtype=np.bool_)
+    value = _value(_key(route_cost, budget, assign, penalty, minmax), minmax, sum_weight)
+    best_key = _key(best_cost, budget, best_assign, penalty, minmax)
+    ratio = temperature_end / temperature_start if temperature_start > 0 else 1.0
+    weights = ruin_weights.cumsum()
+    accepted = 0
+    for move in range(moves):
+        temperature = temperature_start * ratio ** (move / max(moves, 1))
+        trial_routes[:] = routes
+        trial_lens[:] = lens
+        trial_assign[:] = assign
+        trial_count[:] = count
+        trial_cost[:] = route_cost
+        changed[:] = False
+        draw = np.random.random() * weights[-1]
+        if draw < weights[STRING]:
+            n_removed = _ruin_strings(
+                mean_removed, max_string, site_ptr, site_tasks, task_site, neighbours,
+                trial_routes, trial_lens, trial_assign, trial_count, changed, removed,
+            )  # fmt: skip
+        elif draw < weights[RANDOM_TASKS]:
+            n_removed = _ruin_random_tasks(
+                mean_removed, task_site, trial_routes, trial_lens, trial_assign, trial_count,
+                changed, removed,
+            )  # fmt: skip
+        else:
+            n_removed = _ruin_routes(
+                task_site, trial_routes, trial_lens, trial_assign, trial_count, changed, removed
+            )
+        for t in left_out:  # the tasks left out before this move are tried again
+            removed[n_removed] = t
+            n_removed += 1
+        for k in range(robots):
+            if changed[k]:
+                trial_cost[k] = _route_cost(cost[k], trial_routes[k], trial_lens[k])
+        order = _insertion_order(removed, n_removed, task_site, depot_distance, order_weights)
+        _recreate(
+            order, cost, task_site, capable, budget, minmax, blink,
+            trial_routes, trial_lens, trial_assign, trial_count, trial_cost, changed,
+        )  # fmt: skip
+        if two_opt:
+            _polish_changed(cost, trial_routes, trial_lens, trial_cost, changed)
+        trial_key = _key(trial_cost, budget, trial_assign, penalty, minmax)
+        trial_value = _value(trial_key, minmax, sum_weight)
+        if trial_value < value - temperature * np.log(np.random.random()):
+            routes[:] = trial_routes
+            lens[:] = trial_lens
+            assign[:] = trial_assign
+            count[:] = trial_count
+            route_cost[:] = trial_cost
+            value = trial_value
+            left_out = np.flatnonzero(assign < 0)
+            accepted += 1
+            if _better(trial_key, best_key):
+                best_key = trial_key
+                best_routes[:] = routes
+                best_lens[:] = lens
+                best_assign[:] = assign
+                best_count[:] = count
+                best_cost[:] = route_cost
+    return accepted
+
+
+@njit(cache=True)
+def construct(
+    cost: NDArray[np.float64],
+    task_site: NDArray[np.int64],
+    capable: NDArray[np.bool_],
+    budget: NDArray[np.float64],
+    penalty: NDArray[np.float64],
+    depot_distance: NDArray[np.float64],
+    minmax: bool,
+    order_weights: NDArray[np.float64],
+    blink: float,
+    tries: int,
+    state: tuple[
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.float64],
+    ],
+) -> bool:
+    """Replace ``state`` with the best of ``tries`` plans built from nothing by `_recreate`.
+
+    Returns False (``state`` unchanged) when every try left a task out. A plan built from empty
+    routes starts the robot that is cheapest per task over whole sites, which the GA and
+    moves out of its plan may never try: a robot carrying every sensor, say, when specialised
+    robots are cheaper per task but need two visits per site.
+    """
+    routes, lens, assign, count, route_cost = state
+    robots = lens.shape[0]
+    all_tasks = np.arange(task_site.shape[0])
+    best_key = (np.inf, np.inf, np.inf, np.inf, np.inf)
+    found = False
+    for _ in range(tries):
+        trial_routes = np.zeros_like(routes)
+        trial_lens = np.zeros_like(lens)
+        trial_assign = np.full_like(assign, -1)
+        trial_count = np.zeros_like(count)
+        trial_cost = np.zeros_like(route_cost)
+        changed = np.zeros(robots, dtype=np.bool_)
+        order = _insertion_order(
+            all_tasks, all_tasks.size, task_site, depot_distance, order_weights
+        )
+        _recreate(
+            order, cost, task_site, capable, budget, minmax, blink,
+            trial_routes, trial_lens, trial_assign, trial_count, trial_cost, changed,
+        )  # fmt: skip
+        if np.any(trial_assign < 0):
+            continue
+        _polish_changed(cost, trial_routes, trial_lens, trial_cost, changed)
+        key = _key(trial_cost, budget, trial_assign, penalty, minmax)
+        if _better(key, best_key):
+            best_key = key
+            found = True
+            routes[:] = trial_routes
+            lens[:] = trial_lens
+            assign[:] = trial_assign
+            count[:] = trial_count
+            route_cost[:] = trial_cost
+    return found

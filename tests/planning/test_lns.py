@@ -1,0 +1,131 @@
+"""The ruin-and-recreate search of ``ga-lns``: seeds, budgets, site visits, stopping."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from helpers import random_problem
+from uavmrta.planning.checker import check_plan
+from uavmrta.planning.plan import Plan, tour_cost
+from uavmrta.planning.planner import solve
+from uavmrta.planning.problem import ProblemData
+from uavmrta.planning.solvers.lns import LNSParams, improve
+
+GA_FAST = {"population": 30, "generations": 20}
+FAST = {**GA_FAST, "iterations": 3000}
+
+
+def _all_sensor_robot_problem(sites: int = 12) -> ProblemData:
+    """Sites on a circle, each needing m0 and m1. r0 carries both; r1 (m0) and r2 (m1) are
+    20% cheaper per metre but each can do only half of every site, so the optimum is r0 alone
+    on the circle: 1.0 x tour against 0.8 x tour twice."""
+    angle = np.linspace(0, 2 * np.pi, sites, endpoint=False)
+    xy = np.vstack([[0.0, 0.0], np.c_[100 + 50 * np.cos(angle), 50 * np.sin(angle)]])
+    distance = np.linalg.norm(xy[:, None] - xy[None, :], axis=2)
+    factor = np.array([1.0, 0.8, 0.8])
+    return ProblemData.build(
+        name="all-sensor",
+        objective="minsum",
+        cost=distance[None] * factor[:, None, None],
+        carries=np.array([[True, True], [True, False], [False, True]]),
+        task_site=np.repeat(np.arange(1, sites + 1), 2),
+        task_measurement=np.tile([0, 1], sites),
+        budget=np.full(3, np.inf),
+        site_ids=tuple(f"s{i}" for i in range(sites + 1)),
+        robot_ids=("r0", "r1", "r2"),
+        measurement_ids=("m0", "m1"),
+    )
+
+
+def _split_plan(problem: ProblemData) -> Plan:
+    """The plan the specialised robots make: r1 does every m0, r2 every m1, in circle order."""
+    circle = list(range(1, problem.num_sites))
+    assignment = [1 if q == 0 else 2 for q in problem.task_measurement]
+    return Plan.of([[], circle, circle], assignment)
+
+
+def test_a_site_goes_to_one_robot_carrying_all_its_sensors():
+    """Reinsertion prices a site's tasks together: from the two-robot plan the search reaches
+    the one-robot plan, which a task-by-task reinsertion never prefers (each single task is
+    cheaper on a specialised robot)."""
+    problem = _all_sensor_robot_problem()
+    start = _split_plan(problem)
+    assert check_plan(problem, start).ok
+    plan, moves, interrupted = improve(
+        problem, start, np.random.default_rng(0), LNSParams(iterations=5000)
+    )
+    report = check_plan(problem, plan)
+    assert report.ok and not interrupted and moves == 5000
+    assert plan.used_robots() == (0,)
+    assert report.objective_value < 0.7 * check_plan(problem, start).objective_value
+
+
+@pytest.mark.parametrize("objective", ["minsum", "minmax"])
+def test_same_seed_same_plan_without_a_time_limit(objective):
+    problem = random_problem(3, sites=25, tasks=45, robots=5, objective=objective)
+    first, _ = solve(problem, solver="ga-lns", seed=11, options=FAST)
+    second, _ = solve(problem, solver="ga-lns", seed=11, options=FAST)
+    assert first.plan == second.plan
+    assert first.stats["lns_iterations"] == FAST["iterations"]
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("objective", ["minsum", "minmax"])
+def test_an_over_budget_start_is_repaired(seed, objective):
+    """Every task on the first capable robot is far over its budget; the search, which prices
+    budget excess above the objective, ends within every budget."""
+    problem = random_problem(seed, sites=20, tasks=35, robots=5, objective=objective)
+    problem = problem.replaced(budget=np.full(problem.num_robots, 0.45 * _one_robot_bound(problem)))
+    first = [int(np.flatnonzero(problem.capable[:, t])[0]) for t in range(problem.num_tasks)]
+    routes = [
+        sorted({int(problem.task_site[t]) for t in range(problem.num_tasks) if first[t] == k})
+        for k in range(problem.num_robots)
+    ]
+    start = Plan.of(routes, first)
+    assert not check_plan(problem, start).ok
+    plan, _, _ = improve(problem, start, np.random.default_rng(seed), LNSParams(iterations=4000))
+    assert check_plan(problem, plan).ok, check_plan(problem, plan).violations
+
+
+def _one_robot_bound(problem: ProblemData) -> float:
+    """The cost of robot 0 visiting every site in index order: a scale for budgets."""
+    return tour_cost(problem.cost[0], list(range(1, problem.num_sites)))
+
+
+@pytest.mark.parametrize("objective", ["minsum", "minmax"])
+def test_the_search_never_returns_worse_than_its_start(objective):
+    problem = random_problem(5, sites=30, tasks=50, robots=6, objective=objective)
+    ga, ga_report = solve(problem, solver="ga-paper", seed=2, options=GA_FAST)
+    plan, _, _ = improve(problem, ga.plan, np.random.default_rng(2), LNSParams(iterations=2000))
+    report = check_plan(problem, plan)
+    assert report.ok
+    assert report.objective_value <= ga_report.objective_value + 1e-9
+
+
+def test_a_set_stop_event_returns_the_start_plan_marked_interrupted():
+    problem = random_problem(1, sites=30, tasks=50, robots=6)
+    stop = threading.Event()
+    stop.set()
+    result, report = solve(problem, solver="ga-lns", seed=0, time_limit=30.0, stop=stop)
+    assert report.ok
+    assert result.stats["interrupted"] is True
+    assert result.run_time_s < 10.0
+
+
+def test_a_stop_during_the_search_ends_it_early_with_a_checked_plan():
+    problem = random_problem(2, sites=40, tasks=70, robots=6)
+    solve(problem, solver="ga-lns", seed=0, options=FAST)  # compile before timing
+    stop = threading.Event()
+    timer = threading.Timer(1.0, stop.set)
+    timer.start()
+    try:
+        result, report = solve(problem, solver="ga-lns", seed=0, time_limit=60.0, stop=stop)
+    finally:
+        timer.cancel()
+    assert report.ok
+    assert result.stats["interrupted"] is True
+    assert result.stats["lns_iterations"] > 0
+    assert result.run_time_s < 20.0
