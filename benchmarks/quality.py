@@ -9,7 +9,9 @@ The seeded suite (issue 3, item 3): the paper-size Laugui mission and random mis
 without budgets and with one budget for every robot (1.1 times the longest route of a quick
 MinMax plan, so a plan exists); costs from a 200 x 200 grid with 40 random obstacles (Dijkstra,
 8-connected) or Euclidean between random points; and the pure MinMax multiple-TSP (every robot
-carries every sensor, one task per site, Euclidean, one cost factor).
+carries every sensor, one task per site, Euclidean, one cost factor) with 2, 3 and 4 robots on
+20, 50 and 100 points: few enough that the answer is not simply the round trip to the farthest
+point, which more robots make it (the case was degenerate with 8 and 12).
 
 Every solver gets the same wall time for an instance (``--seconds``, by size); ``ga-paper`` runs
 its fixed generations (it is faster than the limit everywhere). Every plan goes through the
@@ -43,6 +45,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from planning import random_mission  # the planning benchmark's grid missions
 
 SOLVERS = ("ga-paper", "ga-lns", "milp", "ortools", "pyvrp")
+MTSP_ROBOTS = {20: 2, 50: 3, 100: 4}
 
 
 @dataclass(frozen=True)
@@ -117,9 +120,28 @@ def suite(seeds: int, sizes: list[int], seconds: list[float]) -> list[Case]:
                         q = p.with_objective(objective)  # type: ignore[arg-type]
                         cases.append(Case(f"{q.name}-{objective}", group, q, limit))
             if size >= 20:
-                mtsp = euclidean(seed, size, robots, "minmax", mtsp=True)
+                salesmen = MTSP_ROBOTS.get(size, max(2, size // 25))
+                mtsp = euclidean(seed, size, salesmen, "minmax", mtsp=True)
                 cases.append(Case(f"{mtsp.name}-minmax", "mtsp", mtsp, limit))
     return cases
+
+
+class TimeToBest:
+    """A progress callback noting when the best value a solver reports last improved.
+
+    The solvers report their best after each generation or chunk of moves (the peers and the
+    MILP only at the end), so this is the time to the best plan within that granularity.
+    """
+
+    def __init__(self, started: float) -> None:
+        self.started = started
+        self.best = math.inf
+        self.seconds: float | str = ""
+
+    def __call__(self, _fraction: float, value: float) -> None:
+        if value < self.best - 1e-9 * max(1.0, abs(value)):
+            self.best = value
+            self.seconds = round(time.perf_counter() - self.started, 3)
 
 
 def run_case(case: Case, solvers: list[str]) -> list[dict[str, object]]:
@@ -140,9 +162,13 @@ def run_case(case: Case, solvers: list[str]) -> list[dict[str, object]]:
             "seconds": case.seconds,
             "solver": solver,
         }
+        watch = TimeToBest(started)
         try:
-            result, report = solve(case.problem, solver=solver, seed=0, time_limit=limit)
+            result, report = solve(
+                case.problem, solver=solver, seed=0, time_limit=limit, progress=watch
+            )
             assert report.ok
+            row["to_best_s"] = watch.seconds
             row["value"] = report.objective_value
             row["status"] = result.stats.get("status", "")
             row["bound"] = result.stats.get("objective_bound", "")
@@ -165,8 +191,9 @@ def markdown(rows: list[dict[str, object]], solvers: list[str], header: str) -> 
         "",
         "| case | s | "
         + " | ".join(solvers)
-        + " | MILP status | best bound | ga-lns gap | ga-lns/ortools | ga-lns/pyvrp |",
-        "|" + "---|" * (len(solvers) + 7),
+        + " | MILP status | best bound | ga-lns gap | ga-lns to best (s) | ga-lns/ortools"
+        " | ga-lns/pyvrp |",
+        "|" + "---|" * (len(solvers) + 8),
     ]
     summary: dict[str, dict[str, list[float]]] = {}
     for name, cells in by_case.items():
@@ -191,6 +218,7 @@ def markdown(rows: list[dict[str, object]], solvers: list[str], header: str) -> 
             + " | ".join(fmt(value[s_]) for s_ in solvers)
             + f" | {milp.get('status', '-')} | {fmt(bound_f)} | "
             + ("-" if not math.isfinite(gap) else f"{100 * gap:.1f}%")
+            + f" | {cells.get('ga-lns', {}).get('to_best_s', '-')}"
             + f" | {ratio(r_or)} | {ratio(r_pv)} |"
         )
     lines += [
@@ -246,6 +274,7 @@ def main() -> None:
         "status",
         "bound",
         "wall_s",
+        "to_best_s",
     ]
     with out.with_suffix(".csv").open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=fields)
