@@ -14,9 +14,10 @@ from hypothesis import strategies as st
 from helpers import random_problem
 from uavmrta.errors import InfeasibleError
 from uavmrta.planning.checker import check_plan
+from uavmrta.planning.plan import Plan
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import ProblemData
-from uavmrta.planning.solvers.milp import solve_milp
+from uavmrta.planning.solvers.milp import _canonical, solve_milp
 
 COLD = {"warm_start": "none"}  # the MILP on its own: brute force checks the model, not the GA
 MODELS = {
@@ -154,6 +155,18 @@ def test_identical_robots_keep_the_optimum():
         for model in MODELS.values():
             _, report = solve(problem, solver="milp", options={**COLD, **model})
             assert report.objective_value == pytest.approx(exact.objective_value, rel=1e-6)
+        # a start with the longest route on the last copy is permuted, not rejected
+        start, _ = solve(problem, solver="ga-paper")
+        reversed_plan = Plan.of(start.plan.routes[::-1], [2 - k for k in start.plan.assignment])
+        canonical = _canonical(problem, reversed_plan)
+        assert check_plan(problem, canonical).ok
+        costs = check_plan(problem, canonical).route_costs
+        assert list(costs) == sorted(costs, reverse=True)
+        result, report = solve(problem, solver="milp", options={"start_plan": reversed_plan})
+        assert result.stats["start_objective"] == pytest.approx(
+            check_plan(problem, reversed_plan).objective_value
+        )
+        assert report.objective_value == pytest.approx(exact.objective_value, rel=1e-6)
 
 
 def test_a_given_start_plan_is_used():

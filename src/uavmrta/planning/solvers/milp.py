@@ -101,9 +101,10 @@ _MARGIN_SHARE = 0.02
 """Share of a time limit kept back from HiGHS: its own overshoot of ``time_limit`` and the work
 after it (reading the solution, checking the plan) must fit in the 5% the limit allows."""
 _MARGIN_MIN_S = 0.005
-_MARGIN_PER_COLUMN_S = 5e-6
-"""HiGHS overran its time limit by up to 0.1 s on a 21 000-column model (50 sites, 8 robots;
-its presolve and the first node do not stop at once): the margin grows with the model."""
+_ARC_MARGIN_S = 0.25
+"""More margin for the arc model: HiGHS overran its own time limit by up to 0.1 s on 20 sites
+and 0.3 s on 50 (its presolve, repeated at each restart, and its first heuristics do not stop
+at the limit nor call the interrupt callback). At most a quarter of the time left."""
 ROUTE_MAX_SITES = 12
 """Largest site count of a robot for the route model (2^12 columns per robot, Held-Karp in
 some 50 ms); beyond, the arc model."""
@@ -788,6 +789,23 @@ def _key(problem: ProblemData, plan: Plan) -> tuple[float, float]:
     )
 
 
+def _canonical(problem: ProblemData, plan: Plan) -> Plan:
+    """Return the plan with the routes of identical robots permuted as the symmetry breaking
+    rows want them (longer first): otherwise HiGHS would reject it as a start."""
+    routes = list(plan.routes)
+    robot_of = list(range(problem.num_robots))
+    for group in _identical_groups(problem):
+        order = sorted(
+            group, key=lambda k: (-tour_cost(problem.cost[k], routes[k]), not routes[k], k)
+        )
+        for new, old in zip(group, order, strict=True):
+            robot_of[old] = new
+        moved = [routes[old] for old in order]
+        for new, route in zip(group, moved, strict=True):
+            routes[new] = route
+    return Plan.of(routes, [robot_of[k] for k in plan.assignment])
+
+
 def _better(key: tuple[float, float], than: tuple[float, float] | None) -> bool:
     """Return whether a plan key beats another, objectives within HiGHS's tolerance tying (the
     MinMax second solve may lengthen the longest route by that much to shorten the sum)."""
@@ -1083,6 +1101,7 @@ def solve_milp(
     start = _warm_start_plan(problem, params, options, rng, time_limit, stop)
     start_objective = None
     if start is not None:
+        start = _canonical(problem, start)
         start_objective = _key(problem, start)[0]
 
     sites = max(
@@ -1098,8 +1117,8 @@ def solve_milp(
         model, rows = _layout(problem, mtz=params.subtours == "mtz")
     lp = _hlp(highspy, model, rows, problem)
     seed = int(rng.integers(0, 2**31 - 1))
-    if deadline is not None:
-        deadline -= _MARGIN_PER_COLUMN_S * model.num_cols
+    if deadline is not None and formulation == "arcs":
+        deadline -= min(_ARC_MARGIN_S, 0.25 * (deadline - time.perf_counter()))
     solver = _Solver(highspy, problem, model, lp, params, seed, deadline, stop)
     now = time.perf_counter()
     root_bound = solver.root_cuts(
