@@ -7,8 +7,9 @@ Two formulations of the same problem (``formulation``, default ``"auto"``):
   costed by the cheapest tour of the set (Held-Karp), so tours, flow conservation, subtours and
   budgets are settled inside the columns; explicit assignment ``y[t, k]`` as below, visits as
   sums of columns. Its LP relaxation is that of a set partitioning, much tighter than the arc
-  model's: it proves the optimum of every paper-size case of the benchmark within 1 s, where
-  the arc model (GSECs or MTZ) leaves gaps of 5-25% on most (benchmarks/results/milp.md).
+  model's: it proves the optimum of all 82 paper-size cases of the benchmark within 1 s (0.8 s
+  at most), where the arc model proves 40% with GSECs and 15% with MTZ, leaving gaps of 5-35%
+  on the others (benchmarks/results/milp.md).
 - **arcs** (``"arcs"``, larger missions), the paper's model, described here.
 
 Variables, per robot r_k (the paper's symbols):
@@ -35,18 +36,20 @@ Constraints:
   lists the sites of its tasks), ``v[i, k] <= v[0, k]`` (a visit needs the robot to fly);
 - subtour elimination, by default **generalised subtour elimination constraints** (GSECs)
   ``sum_{i, j in S} x[i, j, k] <= sum_{i in S - m} v[i, k]`` for every m in S: those of the
-  two-site sets from the start, the others added when a solution shows the subtour S (see
-  below). ``subtours="mtz"`` keeps the earlier model, MTZ with the Desrochers-Laporte lifting
+  two-site sets from the start (robots with at most 20 sites), the others as the LP or a
+  solution shows them violated (see below). ``subtours="mtz"`` keeps the earlier model, MTZ with the Desrochers-Laporte lifting
   ``u_i - u_j + n_k x[i, j, k] + (n_k - 2) x[j, i, k] <= n_k - 1``, whose LP bound is far
-  weaker: it proved the optimum of few random 10-site missions within 1 s
-  (benchmarks/results/milp.md);
+  weaker (15% of the paper-size cases proven within 1 s, against 40% with GSECs);
 - budgets B_k (equation 6), for robots that have one;
 - symmetry breaking between identical robots (same costs, sensors and budget): the lower index
   flies if the higher does, and its route costs at least as much. Any plan can be permuted to
   meet both, so no optimum is lost, and the search does not explore every permutation.
 
-Subtours are eliminated by iterating: solve without the unknown GSECs, find the subtours of the
-integer solution per robot, add their GSECs for every robot whose sites contain them, and solve
+GSECs are found in two ways. First, at the root, LP rounds: solve the LP relaxation, and for
+each robot and visited site m a max flow from the depot to m on the arc values; a cut below
+v[m, k] is a violated GSEC (cut-set form ``arcs into S >= v[m, k]``), added, and the LP solved
+again (at most `_ROOT_SHARE` of the time). Then in the MIP by iterating: find the subtours of
+the integer solution per robot, add their GSECs for every robot whose sites contain them, and solve
 again with the best plan so far as HiGHS's start (``setSolution``), until a solution has none.
 A solution without subtours is a plan; when HiGHS proved it optimal for the relaxed model it is
 optimal for the full one. A solution with subtours is repaired (each robot's sites joined into
@@ -66,9 +69,11 @@ good as the start. ``stats`` report ``status`` (``"optimal"``, ``"time limit"`` 
 (relative, as HiGHS defines it: |objective - bound| / |objective|).
 
 The time limit covers everything (warm start, model building, every round, the second solve):
-HiGHS gets the time left minus a small margin for its own overshoot and the work after it. A
-``stop`` event set during the solve interrupts HiGHS through its interrupt callbacks (checked
-between simplex iterations and MIP nodes) and returns the best plan so far.
+HiGHS gets the time left minus a margin for its own overshoot and the work after it (2% of the
+limit, and up to `_ARC_MARGIN_S` more for the arc model, whose presolve HiGHS does not
+interrupt), and the interrupt callbacks also check the deadline. A ``stop`` event set during the
+solve interrupts HiGHS through the same callbacks (checked between simplex iterations and MIP
+nodes) and returns the best plan so far; before any plan exists, `KeyboardInterrupt`.
 """
 
 from __future__ import annotations
