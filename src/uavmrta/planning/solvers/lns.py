@@ -46,11 +46,14 @@ class LNSParams:
     random_tasks_weight: float = 0.2
     whole_routes_weight: float = 0.02
     """How often a move ruins strings of sites, random tasks, or every task of one to three robots."""
-    start_temperature: float = 0.3
-    end_temperature: float = 0.003
+    start_temperature: float = 1.0
+    end_temperature: float = 0.01
     """Annealing temperatures, as shares of the starting plan's mean leg cost."""
     sum_weight: float = 0.01
     """Under MinMax, the annealed value is the longest route plus this share of the total."""
+    budget_weight: float = float("inf")
+    """Price per unit of cost over a budget in the search (inf: budgets are never broken);
+    the plan returned is always within budgets if the start or any plan seen was."""
     two_opt: bool = True
     """Run 2-opt on the routes each move changed (SISR itself does not)."""
     constructions: int = 8
@@ -203,7 +206,7 @@ def improve(
             arrays.cost, arrays.task_site, arrays.capable, arrays.site_ptr, arrays.site_tasks,
             arrays.budget, arrays.penalty, arrays.neighbours, arrays.depot_distance, minmax,
             ruin_weights, order_weights, params.mean_removed, params.max_string, params.blink,
-            params.sum_weight, params.two_opt, chunk, temperature_start * ratio**fraction,
+            params.sum_weight, params.budget_weight, params.two_opt, chunk, temperature_start * ratio**fraction,
             temperature_start * ratio**end_fraction, current, best,
         )  # fmt: skip
         moves_done += chunk

@@ -85,11 +85,17 @@ def _key(
 
 
 @njit(cache=True)
-def _value(key: tuple[float, float, float, float, float], minmax: bool, sum_weight: float) -> float:
-    """The annealed value of a key: left-out tasks and excess first (by weight), then the
-    objective."""
+def _value(
+    key: tuple[float, float, float, float, float],
+    minmax: bool,
+    sum_weight: float,
+    budget_weight: float,
+) -> float:
+    """The annealed value of a key: the objective plus the prices of left-out tasks and of
+    cost over budgets."""
     plain = key[2] + sum_weight * key[3] if minmax else key[3]
-    return _EXCESS_WEIGHT * (key[4] + key[1]) + plain
+    weight = budget_weight if budget_weight < np.inf else _EXCESS_WEIGHT
+    return _EXCESS_WEIGHT * key[4] + weight * key[1] + plain
 
 
 @njit(cache=True)
@@ -331,6 +337,7 @@ def _recreate(
     budget: NDArray[np.float64],
     minmax: bool,
     blink: float,
+    budget_weight: float,
     routes: NDArray[np.int64],
     lens: NDArray[np.int64],
     assign: NDArray[np.int64],
@@ -340,6 +347,10 @@ def _recreate(
 ) -> None:
     """Put the tasks of ``order`` back, site by site; a task no robot can take within its budget
     stays out (``assign`` -1).
+
+    With a finite ``budget_weight`` a visit may take a route over its budget, priced at that
+    weight per unit over (PyVRP's penalised infeasible space: a nearly full cheap route can
+    take a site and shed another later); with ``inf`` budgets are hard.
 
     A robot already at the site takes what it can do for free. The rest go to the robot whose
     visit costs least per task it can take there, all of them at once: a robot carrying every
@@ -379,10 +390,14 @@ def _recreate(
                     continue
                 delta, position = _cheapest_position(cost[k], routes[k], lens[k], site, blink)
                 new_cost = route_cost[k] + delta
-                if new_cost > budget[k] * (1.0 + _TOLERANCE):
-                    continue
-                per_task = delta / covered
-                key0 = max(new_cost, highest) if minmax else per_task
+                over = max(0.0, new_cost - budget[k]) - max(0.0, route_cost[k] - budget[k])
+                price = 0.0
+                if over > _TOLERANCE * budget[k]:
+                    if budget_weight == np.inf:
+                        continue
+                    price = budget_weight * over
+                per_task = (delta + price) / covered
+                key0 = max(new_cost, highest) + price if minmax else per_task
                 if key0 < best_key0 - _TOLERANCE or (
                     key0 <= best_key0 + _TOLERANCE and per_task < best_key1
                 ):
@@ -408,6 +423,47 @@ def _recreate(
 
 
 @njit(cache=True)
+def _or_opt(tour: NDArray[np.int64], cost_k: NDArray[np.float64]) -> None:
+    """Improve ``tour`` (depot at both ends) in place by moving segments of one to three sites
+    elsewhere in it, kept in their direction, until no move shortens it: the exchange 2-opt
+    lacks when a site is simply in the wrong place of a long tour."""
+    n = tour.shape[0]
+    buffer = np.empty(n, dtype=np.int64)
+    improved = True
+    while improved:
+        improved = False
+        for length in range(1, 4):
+            for i in range(1, n - length):
+                j = i + length - 1  # segment tour[i..j]
+                a, b = tour[i - 1], tour[j + 1]
+                first, last = tour[i], tour[j]
+                gain = cost_k[a, first] + cost_k[last, b] - cost_k[a, b]
+                for p in range(n - 1):  # insert between tour[p] and tour[p + 1]
+                    if p >= i - 1 and p <= j:
+                        continue
+                    u, v = tour[p], tour[p + 1]
+                    added = cost_k[u, first] + cost_k[last, v] - cost_k[u, v]
+                    if added < gain - _TOLERANCE * max(1.0, gain):
+                        segment = tour[i : j + 1].copy()
+                        m = 0
+                        for q in range(n):
+                            if q < i or q > j:
+                                buffer[m] = tour[q]
+                                m += 1
+                                if q == p:
+                                    for r in range(length):
+                                        buffer[m] = segment[r]
+                                        m += 1
+                        tour[:] = buffer
+                        improved = True
+                        break
+                if improved:
+                    break
+            if improved:
+                break
+
+
+@njit(cache=True)
 def _polish_changed(
     cost: NDArray[np.float64],
     routes: NDArray[np.int64],
@@ -424,6 +480,7 @@ def _polish_changed(
             tour = np.zeros(n + 2, dtype=np.int64)
             tour[1 : n + 1] = routes[k, :n]
             _two_opt(tour, cost[k])
+            _or_opt(tour, cost[k])
             routes[k, :n] = tour[1 : n + 1]
         route_cost[k] = _route_cost(cost[k], routes[k], n)
 
@@ -446,6 +503,7 @@ def anneal(
     max_string: int,
     blink: float,
     sum_weight: float,
+    budget_weight: float,
     two_opt: bool,
     moves: int,
     temperature_start: float,
@@ -483,7 +541,9 @@ def anneal(
     removed = np.empty(assign.shape[0], dtype=np.int64)
     left_out = np.flatnonzero(assign < 0)
     changed = np.zeros(robots, dtype=np.bool_)
-    value = _value(_key(route_cost, budget, assign, penalty, minmax), minmax, sum_weight)
+    value = _value(
+        _key(route_cost, budget, assign, penalty, minmax), minmax, sum_weight, budget_weight
+    )
     best_key = _key(best_cost, budget, best_assign, penalty, minmax)
     ratio = temperature_end / temperature_start if temperature_start > 0 else 1.0
     weights = ruin_weights.cumsum()
@@ -519,13 +579,13 @@ def anneal(
                 trial_cost[k] = _route_cost(cost[k], trial_routes[k], trial_lens[k])
         order = _insertion_order(removed, n_removed, task_site, depot_distance, order_weights)
         _recreate(
-            order, cost, task_site, capable, budget, minmax, blink,
+            order, cost, task_site, capable, budget, minmax, blink, budget_weight,
             trial_routes, trial_lens, trial_assign, trial_count, trial_cost, changed,
         )  # fmt: skip
         if two_opt:
             _polish_changed(cost, trial_routes, trial_lens, trial_cost, changed)
         trial_key = _key(trial_cost, budget, trial_assign, penalty, minmax)
-        trial_value = _value(trial_key, minmax, sum_weight)
+        trial_value = _value(trial_key, minmax, sum_weight, budget_weight)
         if trial_value < value - temperature * np.log(np.random.random()):
             routes[:] = trial_routes
             lens[:] = trial_lens
@@ -588,7 +648,7 @@ def construct(
             all_tasks, all_tasks.size, task_site, depot_distance, order_weights
         )
         _recreate(
-            order, cost, task_site, capable, budget, minmax, blink,
+            order, cost, task_site, capable, budget, minmax, blink, np.inf,
             trial_routes, trial_lens, trial_assign, trial_count, trial_cost, changed,
         )  # fmt: skip
         if np.any(trial_assign < 0):
