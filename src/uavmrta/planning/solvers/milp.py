@@ -2,9 +2,9 @@
 
 Two formulations of the same problem (``formulation``, default ``"auto"``):
 
-- **route columns** (``"routes"``, chosen when no robot may visit more than `ROUTE_MAX_SITES`
-  sites, as on paper-size missions): a binary column per robot and set of sites it may visit,
-  costed by the cheapest tour of the set (Held-Karp), so tours, flow conservation, subtours and
+- **route columns** (``"routes"``, chosen when the robots' site sets number at most
+  `ROUTE_MAX_COLUMNS`, as on paper-size missions): a binary column per robot and set of sites
+  it may visit, costed by the cheapest tour of the set (Held-Karp), so tours, flow conservation, subtours and
   budgets are settled inside the columns; explicit assignment ``y[t, k]`` as below, visits as
   sums of columns. Its LP relaxation is that of a set partitioning, much tighter than the arc
   model's: it proves the optimum of all 82 paper-size cases of the benchmark within 1 s (0.8 s
@@ -107,12 +107,16 @@ _MARGIN_SHARE = 0.02
 after it (reading the solution, checking the plan) must fit in the 5% the limit allows."""
 _MARGIN_MIN_S = 0.005
 _ARC_MARGIN_S = 0.25
-"""More margin for the arc model: HiGHS overran its own time limit by up to 0.1 s on 20 sites
-and 0.3 s on 50 (its presolve, repeated at each restart, and its first heuristics do not stop
-at the limit nor call the interrupt callback). At most a quarter of the time left."""
-ROUTE_MAX_SITES = 12
-"""Largest site count of a robot for the route model (2^12 columns per robot, Held-Karp in
-some 50 ms); beyond, the arc model."""
+"""More margin for the arc model and the larger route models: HiGHS overran its own time limit
+by up to 0.1 s on 20 sites and 0.3 s on 50 (its presolve, repeated at each restart, and its
+first heuristics do not stop at the limit nor call the interrupt callback), and by 0.1 s on a
+route model of 13 000 columns (11 sites, 8 robots). At most a quarter of the time left."""
+_ROUTE_SMALL_COLUMNS = 8000
+"""Route models up to this size (paper-size: some 4000) stop within the 2% margin."""
+ROUTE_MAX_COLUMNS = 2**14
+"""Most route columns (sum over the robots of 2^sites) for the route model: 16 000 columns
+(12 sites and 4 robots, 11 and 8) still prove their optimum within 1 s; 12 sites and 12
+robots (49 000) did not find a bound in 1 s, and the arc model does better there."""
 _PAIR_GSEC_MAX_SITES = 20
 _ROOT_SHARE = 0.3
 """At most this share of the time left goes to the LP rounds of GSEC separation."""
@@ -134,7 +138,7 @@ class MILPParams:
     """HiGHS threads (its MIP search is mostly serial; 1 keeps runs reproducible)."""
     formulation: str = "auto"
     """ "routes" (a column per site set and robot), "arcs" (the paper's arc model), or "auto":
-    routes when no robot may visit more than `ROUTE_MAX_SITES` sites."""
+    routes when the site sets of all robots number at most `ROUTE_MAX_COLUMNS`."""
     subtours: str = "gsec"
     """Subtour elimination: "gsec" (iterative generalised SECs) or "mtz" (the weaker MTZ)."""
 
@@ -1109,12 +1113,13 @@ def solve_milp(
         start = _canonical(problem, start)
         start_objective = _key(problem, start)[0]
 
-    sites = max(
-        len(np.unique(problem.task_site[problem.capable[k]])) for k in range(problem.num_robots)
+    route_columns = sum(
+        2 ** len(np.unique(problem.task_site[problem.capable[k]]))
+        for k in range(problem.num_robots)
     )
     formulation = params.formulation
     if formulation == "auto":
-        formulation = "routes" if sites <= ROUTE_MAX_SITES else "arcs"
+        formulation = "routes" if route_columns <= ROUTE_MAX_COLUMNS else "arcs"
     model: _Model | _RouteModel
     if formulation == "routes":
         model, rows = _route_layout(problem)
@@ -1122,7 +1127,7 @@ def solve_milp(
         model, rows = _layout(problem, mtz=params.subtours == "mtz")
     lp = _hlp(highspy, model, rows, problem)
     seed = int(rng.integers(0, 2**31 - 1))
-    if deadline is not None and formulation == "arcs":
+    if deadline is not None and (formulation == "arcs" or model.num_cols > _ROUTE_SMALL_COLUMNS):
         deadline -= min(_ARC_MARGIN_S, 0.25 * (deadline - time.perf_counter()))
     solver = _Solver(highspy, problem, model, lp, params, seed, deadline, stop)
     now = time.perf_counter()
