@@ -7,6 +7,7 @@ other violation would be a solver bug and is raised as such, never written.
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Mapping
 from typing import Any
@@ -17,6 +18,38 @@ from uavmrta.errors import InfeasibleError
 from uavmrta.planning.checker import CheckReport, check_plan
 from uavmrta.planning.problem import ProblemData
 from uavmrta.planning.solvers import DEFAULT_SOLVER, SOLVERS, Progress, SolveResult
+
+_COMPILED_SOLVERS = frozenset({"ga-paper", "ga-lns", "milp"})
+"""Solvers running numba kernels (the MILP starts from ga-lns)."""
+
+
+@functools.cache
+def compile_kernels() -> None:
+    """Compile the GA's and the search's numba kernels, or load them from numba's cache, once
+    per process and before any solver's clock starts.
+
+    A cold compile (the first run after installing) takes about 20 s on the project machine; a
+    ``--time-limit`` is the search's time and should not count it. Loading from the cache takes
+    a fraction of a second.
+    """
+    from uavmrta.planning.solvers.lns import solve_ga_lns
+
+    xy = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 1.0], [1.0, 2.0], [0.0, 1.0]])
+    distance = np.linalg.norm(xy[:, None] - xy[None, :], axis=2)
+    tiny = ProblemData.build(  # enough sites that 2-opt and or-opt run, two robots to choose
+        name="warm-up",
+        objective="minsum",
+        cost=np.stack([distance, 1.5 * distance]),
+        carries=np.array([[True, True], [True, False]]),
+        task_site=np.array([1, 1, 2, 3, 4]),
+        task_measurement=np.array([0, 1, 0, 1, 0]),
+        budget=np.array([np.inf, np.inf]),
+        site_ids=("depot", "s1", "s2", "s3", "s4"),
+        robot_ids=("r0", "r1"),
+        measurement_ids=("m0", "m1"),
+    )
+    options = {"population": 4, "generations": 2, "iterations": 20}
+    solve_ga_lns(tiny, rng=np.random.default_rng(0), options=options)
 
 
 def solve(
@@ -43,6 +76,8 @@ def solve(
         raise InfeasibleError(
             f"no robot can perform task {problem.task_name(t)}: {problem.why_no_robot(t)}"
         )
+    if solver in _COMPILED_SOLVERS:
+        compile_kernels()
     rng = np.random.default_rng(seed)
     result = SOLVERS[solver](
         problem, rng=rng, time_limit=time_limit, progress=progress, options=options, stop=stop

@@ -94,11 +94,11 @@ class ProblemData:
         Callers that read user files check first and raise their own errors naming the item;
         the checks here guard the invariants every solver relies on.
         """
-        cost = np.array(cost, dtype=np.float64)
-        carries = np.array(carries, dtype=bool)
-        task_site = np.array(task_site, dtype=np.int64)
-        task_measurement = np.array(task_measurement, dtype=np.int64)
-        budget = np.array(budget, dtype=np.float64)
+        cost = np.array(cost, dtype=np.float64, order="C")
+        carries = np.array(carries, dtype=bool, order="C")
+        task_site = np.array(task_site, dtype=np.int64, order="C")
+        task_measurement = np.array(task_measurement, dtype=np.int64, order="C")
+        budget = np.array(budget, dtype=np.float64, order="C")
         num_robots, num_sites = cost.shape[0], cost.shape[1]
         if objective not in OBJECTIVES:
             raise ValueError(f"unknown objective {objective!r}")
@@ -124,6 +124,8 @@ class ProblemData:
             & np.isfinite(round_trip)
             & (round_trip <= budget[:, None] * (1 + 1e-9))
         )
+        # C order and read-only everywhere: the compiled kernels are then compiled once for
+        # one array type, whatever the problem came from.
         for array in (cost, carries, task_site, task_measurement, budget, capable):
             array.setflags(write=False)
         return ProblemData(
