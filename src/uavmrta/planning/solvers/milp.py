@@ -891,6 +891,10 @@ class _Solver:
         """Return the best plan from ``start`` on (None if none), its status and the bound."""
         kind = self.highspy.HighsModelStatus
         h = self._fresh()
+        if start is not None:
+            # the start is an incumbent already: HiGHS's feasibility jump would only look for
+            # one, and on 50 sites it ran 0.2 s past the time limit without an interrupt check
+            h.setOptionValue("mip_heuristic_run_feasibility_jump", False)
         best, best_key = start, None if start is None else _key(self.problem, start)
         bound, nodes, rounds = -math.inf, 0, 0
         while True:
