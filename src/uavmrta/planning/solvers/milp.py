@@ -7,8 +7,8 @@ Two formulations of the same problem (``formulation``, default ``"auto"``):
   it may visit, costed by the cheapest tour of the set (Held-Karp), so tours, flow conservation, subtours and
   budgets are settled inside the columns; explicit assignment ``y[t, k]`` as below, visits as
   sums of columns. Its LP relaxation is that of a set partitioning, much tighter than the arc
-  model's: it proves the optimum of all 82 paper-size cases of the benchmark within 1 s (0.8 s
-  at most), where the arc model proves 40% with GSECs and 15% with MTZ, leaving gaps of 5-35%
+  model's: it proves the optimum of all 82 paper-size cases of the benchmark within 1 s (0.55 s
+  at most), where the arc model proves 41% with GSECs and 17% with MTZ, leaving gaps of 5-35%
   on the others (benchmarks/results/milp.md).
 - **arcs** (``"arcs"``, larger missions), the paper's model, described here.
 
@@ -39,7 +39,7 @@ Constraints:
   two-site sets from the start (robots with at most 20 sites), the others as the LP or a
   solution shows them violated (see below). ``subtours="mtz"`` keeps the earlier model, MTZ with the Desrochers-Laporte lifting
   ``u_i - u_j + n_k x[i, j, k] + (n_k - 2) x[j, i, k] <= n_k - 1``, whose LP bound is far
-  weaker (15% of the paper-size cases proven within 1 s, against 40% with GSECs);
+  weaker (17% of the paper-size cases proven within 1 s, against 41% with GSECs);
 - budgets B_k (equation 6), for robots that have one;
 - symmetry breaking between identical robots (same costs, sensors and budget): the lower index
   flies if the higher does, and its route costs at least as much. Any plan can be permuted to
