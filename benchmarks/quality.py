@@ -191,9 +191,9 @@ def markdown(rows: list[dict[str, object]], solvers: list[str], header: str) -> 
         "",
         "| case | s | "
         + " | ".join(solvers)
-        + " | MILP status | best bound | ga-lns gap | ga-lns to best (s) | ga-lns/ortools"
+        + " | MILP status | MILP s | best bound | ga-lns gap | ga-lns to best (s) | ga-lns/ortools"
         " | ga-lns/pyvrp |",
-        "|" + "---|" * (len(solvers) + 8),
+        "|" + "---|" * (len(solvers) + 9),
     ]
     summary: dict[str, dict[str, list[float]]] = {}
     for name, cells in by_case.items():
@@ -216,7 +216,7 @@ def markdown(rows: list[dict[str, object]], solvers: list[str], header: str) -> 
         lines.append(
             f"| {name} | {next(iter(cells.values()))['seconds']} | "
             + " | ".join(fmt(value[s_]) for s_ in solvers)
-            + f" | {milp.get('status', '-')} | {fmt(bound_f)} | "
+            + f" | {milp.get('status', '-')} | {milp.get('wall_s', '-')} | {fmt(bound_f)} | "
             + ("-" if not math.isfinite(gap) else f"{100 * gap:.1f}%")
             + f" | {cells.get('ga-lns', {}).get('to_best_s', '-')}"
             + f" | {ratio(r_or)} | {ratio(r_pv)} |"
