@@ -17,7 +17,13 @@ from uavmrta.planning.checker import check_plan
 from uavmrta.planning.plan import Plan
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import ProblemData
-from uavmrta.planning.solvers.milp import _canonical, solve_milp
+from uavmrta.planning.solvers.milp import (
+    _canonical,
+    _route_layout,
+    _start_values,
+    _usable_start,
+    solve_milp,
+)
 
 COLD = {"warm_start": "none"}  # the MILP on its own: brute force checks the model, not the GA
 MODELS = {
@@ -213,3 +219,71 @@ def test_laugui_optima(laugui):
         result, report = solve(problem, solver="milp", options=COLD)
         assert report.objective_value == optimum
         assert result.stats["status"] == "optimal"
+
+
+def _square_problem(budget: float = np.inf) -> ProblemData:
+    """Three identical robots; sites 1-3 at the corners of a unit square with the depot at the
+    fourth (cheapest tour 4, the order 1, 3, 2 costs 2 + 2 sqrt 2), site 4 at 2.2 (tour 4.4)."""
+    xy = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [2.2, 0]], dtype=float)
+    cost = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+    return ProblemData.build(
+        name="square",
+        objective="minsum",
+        cost=np.repeat(cost[None], 3, axis=0),
+        carries=np.ones((3, 1), dtype=bool),
+        task_site=np.array([1, 2, 3, 4]),
+        task_measurement=np.zeros(4, dtype=np.int64),
+        budget=np.full(3, budget),
+        site_ids=("d", "a", "b", "c", "e"),
+        robot_ids=("r0", "r1", "r2"),
+        measurement_ids=("m",),
+    )
+
+
+def test_a_route_model_start_meets_the_symmetry_rows():
+    # by its own order robot 0's route (4.83) is longer than robot 1's (4.4), by the columns
+    # (the cheapest tour of each site set) shorter (4 < 4.4): the start must follow the columns
+    problem = _square_problem()
+    start = Plan.of([[1, 3, 2], [4], []], [0, 0, 0, 1])
+    assert check_plan(problem, start).ok
+    model, rows = _route_layout(problem)
+    usable = _usable_start(problem, model, start)
+    assert usable is not None
+    value = _start_values(problem, model, usable)
+    activity = rows.csr(model.num_cols) @ value
+    assert (activity <= np.array(rows.upper) + 1e-9).all()
+    assert (activity >= np.array(rows.lower) - 1e-9).all()
+    _, exact = solve(problem, solver="brute-force")
+    _, report = solve(problem, solver="milp", options={"start_plan": start})
+    assert report.objective_value == pytest.approx(exact.objective_value, rel=1e-6)
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_a_start_the_model_cannot_take_is_skipped(model):
+    problem = _square_problem()
+    exact, _ = solve(problem, solver="brute-force")
+    exact_value = check_plan(problem, exact.plan).objective_value
+    options = {**COLD, **MODELS[model]}
+    # a bare visit: robot 0 flies over site 4 (its task goes to robot 1), which the checker
+    # allows but the model, with neither arc nor column for it, cannot encode
+    bare = Plan.of([[1, 2, 3, 4], [4], []], [0, 0, 0, 1])
+    bare_problem = problem.replaced(
+        carries=np.array([[True, False], [True, True], [True, True]]),
+        measurement_ids=("m", "n"),
+        task_measurement=np.array([0, 0, 0, 1]),
+    )
+    assert check_plan(bare_problem, bare).ok
+    _, bare_exact = solve(bare_problem, solver="brute-force")
+    result, report = solve(bare_problem, solver="milp", options={**options, "start_plan": bare})
+    assert report.objective_value == pytest.approx(bare_exact.objective_value, rel=1e-6)
+    assert result.stats["start_objective"] is None
+    # a budget broken within the checker's tolerance (1e-6) but beyond the model's: the
+    # optimum (one robot flies all four sites) no longer fits
+    tight = problem.replaced(budget=np.full(3, exact_value * (1 - 5e-7)))
+    over = exact.plan
+    assert check_plan(tight, over).ok
+    _, tight_exact = solve(tight, solver="brute-force")
+    assert tight_exact.objective_value > exact_value + 1e-3
+    result, report = solve(tight, solver="milp", options={**options, "start_plan": over})
+    assert report.objective_value == pytest.approx(tight_exact.objective_value, rel=1e-6)
+    assert result.stats["status"] == "optimal"

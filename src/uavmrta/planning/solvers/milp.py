@@ -86,7 +86,7 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -117,6 +117,10 @@ ROUTE_MAX_COLUMNS = 2**14
 """Most route columns (sum over the robots of 2^sites) for the route model: 16 000 columns
 (12 sites and 4 robots, 11 and 8) still prove their optimum within 1 s; 12 sites and 12
 robots (49 000) did not find a bound in 1 s, and the arc model does better there."""
+_BUDGET_TOLERANCE = 1e-9
+"""Relative excess over a budget the model allows (route columns kept, starts accepted): a
+start plan within the checker's looser tolerance but beyond this one is not given to HiGHS,
+which could not take it (no column, or a budget row it breaks)."""
 _PAIR_GSEC_MAX_SITES = 20
 _ROOT_SHARE = 0.3
 """At most this share of the time left goes to the LP rounds of GSEC separation."""
@@ -435,21 +439,46 @@ class _RouteModel:
     arc_costs: NDArray[np.float64]  # cost of every route column, in route_col order
     cost_cols: NDArray[np.int64]
 
-    def encode(self, problem: ProblemData, plan: Plan) -> NDArray[np.float64]:
+    def encode(self, problem: ProblemData, plan: Plan) -> NDArray[np.float64] | None:
+        """Return the column values of ``plan``, or None when a route has no column (a site
+        without a task the robot can do, or a site set whose cheapest tour breaks the budget)
+        or a task goes to a robot without its sensor."""
         value = np.zeros(self.num_cols)
         longest = 0.0
         for k, route in enumerate(plan.routes):
             if not route:
                 continue
-            position = {int(s): p for p, s in enumerate(self.nodes[k])}
-            mask = sum(1 << position[s] for s in set(route))
-            value[self.col_of[k][mask]] = 1.0
-            longest = max(longest, float(self._tour_cost(problem, k, mask)))
+            column = self.column(k, route)
+            if column is None:
+                return None
+            value[column] = 1.0
+            longest = max(longest, self.route_cost(problem, k, route))
         for t, k in enumerate(plan.assignment):
+            if (t, k) not in self.assign_col:
+                return None
             value[self.assign_col[(t, k)]] = 1.0
         if self.z_col is not None:
             value[self.z_col] = longest
         return value
+
+    def _mask(self, k: int, route: Sequence[int]) -> int | None:
+        position = {int(s): p for p, s in enumerate(self.nodes[k])}
+        if not set(route) <= position.keys():
+            return None
+        return sum(1 << position[s] for s in set(route))
+
+    def column(self, k: int, route: Sequence[int]) -> int | None:
+        """Return the column of robot k's route (its site set), None if there is none."""
+        mask = self._mask(k, route)
+        return None if mask is None else self.col_of[k].get(mask)
+
+    def route_cost(self, problem: ProblemData, k: int, route: Sequence[int]) -> float:
+        """Return the cost the model gives robot k's route: the cheapest tour of its sites
+        (not the route's own order); 0 for an empty route, inf for sites it cannot visit."""
+        if not route:
+            return 0.0
+        mask = self._mask(k, route)
+        return math.inf if mask is None else self._tour_cost(problem, k, mask)
 
     def _tour_cost(self, problem: ProblemData, k: int, mask: int) -> float:
         back = problem.cost[k][self.nodes[k], 0]
@@ -499,7 +528,7 @@ def _route_layout(problem: ProblemData) -> tuple[_RouteModel, _Rows]:
         dp = _held_karp(problem.cost[k], sites)
         tour = (dp + problem.cost[k][sites, 0]).min(axis=1)
         tour[0] = np.inf  # the empty set: no column, the robot stays
-        keep = np.isfinite(tour) & (tour <= problem.budget[k] * (1 + 1e-9))
+        keep = np.isfinite(tour) & (tour <= problem.budget[k] * (1 + _BUDGET_TOLERANCE))
         masks = np.flatnonzero(keep)
         dps.append(dp)
         cols = np.arange(col, col + len(masks), dtype=np.int64)
@@ -760,14 +789,22 @@ def _highs(highspy: Any, stop: threading.Event | None, threads: int, deadline: f
     return h
 
 
-def _start_vector(problem: ProblemData, model: _Model, plan: Plan) -> NDArray[np.float64]:
-    """Return the column values of ``plan`` in the model's layout."""
+def _start_vector(problem: ProblemData, model: _Model, plan: Plan) -> NDArray[np.float64] | None:
+    """Return the column values of ``plan`` in the model's layout, or None when the model has
+    no room for it: an arc it lacks (a site without a task the robot can do), a task given
+    to a robot without its sensor, or a route over its budget beyond `_BUDGET_TOLERANCE`."""
     value = np.zeros(model.num_cols)
     for k, route in enumerate(plan.routes):
         lookup = model.arc_lookup[k]
         stops = [0, *route, 0] if route else []
         for a, b in itertools.pairwise(stops):
+            if (a, b) not in lookup:
+                return None
             value[lookup[(a, b)]] = 1.0
+        if route and tour_cost(problem.cost[k], route) > problem.budget[k] * (
+            1 + _BUDGET_TOLERANCE
+        ):
+            return None
         for s in route:
             value[model.visit_col[k][s]] = 1.0
         if route:
@@ -776,6 +813,8 @@ def _start_vector(problem: ProblemData, model: _Model, plan: Plan) -> NDArray[np
         for p, c in enumerate(model.order_col[k]):
             value[c] = order.get(int(model.nodes[k][p]), 1)
     for t, k in enumerate(plan.assignment):
+        if (t, k) not in model.assign_col:
+            return None
         value[model.assign_col[(t, k)]] = 1.0
     if model.z_col is not None:
         value[model.z_col] = max(tour_cost(problem.cost[k], r) for k, r in enumerate(plan.routes))
@@ -798,15 +837,51 @@ def _key(problem: ProblemData, plan: Plan) -> tuple[float, float]:
     )
 
 
-def _canonical(problem: ProblemData, plan: Plan) -> Plan:
+def _start_values(
+    problem: ProblemData, model: _Model | _RouteModel, plan: Plan
+) -> NDArray[np.float64] | None:
+    """Return the column values of ``plan`` for HiGHS's ``setSolution``, None if it has none."""
+    if isinstance(model, _RouteModel):
+        return model.encode(problem, plan)
+    return _start_vector(problem, model, plan)
+
+
+def _model_cost(
+    problem: ProblemData, model: _Model | _RouteModel
+) -> Callable[[int, Sequence[int]], float]:
+    """Return the cost the model's symmetry rows see for robot k's route: the route's own
+    for the arc model, the cheapest tour of its sites (its column's cost) for route columns."""
+    if isinstance(model, _RouteModel):
+        return lambda k, route: model.route_cost(problem, k, route)
+    return lambda k, route: tour_cost(problem.cost[k], route)
+
+
+def _usable_start(problem: ProblemData, model: _Model | _RouteModel, plan: Plan) -> Plan | None:
+    """Return the start permuted for the symmetry rows (`_canonical`), or None (logged) when
+    the model cannot take it: the solve then goes on without a start."""
+    plan = _canonical(problem, plan, _model_cost(problem, model))
+    if _start_values(problem, model, plan) is None:
+        log.info(
+            "starting plan ignored: the model has no room for it (a site without a task the "
+            "robot can do, or a budget broken by more than %g relative)",
+            _BUDGET_TOLERANCE,
+        )
+        return None
+    return plan
+
+
+def _canonical(
+    problem: ProblemData, plan: Plan, cost: Callable[[int, Sequence[int]], float] | None = None
+) -> Plan:
     """Return the plan with the routes of identical robots permuted as the symmetry breaking
-    rows want them (longer first): otherwise HiGHS would reject it as a start."""
+    rows want them (longer first, by ``cost(k, route)``: the cost the model gives the route,
+    by default its tour cost): otherwise HiGHS would reject it as a start."""
+    if cost is None:
+        cost = lambda k, route: tour_cost(problem.cost[k], route)  # noqa: E731
     routes = list(plan.routes)
     robot_of = list(range(problem.num_robots))
     for group in _identical_groups(problem):
-        order = sorted(
-            group, key=lambda k: (-tour_cost(problem.cost[k], routes[k]), not routes[k], k)
-        )
+        order = sorted(group, key=lambda k: (-cost(k, routes[k]), not routes[k], k))
         for new, old in zip(group, order, strict=True):
             robot_of[old] = new
         moved = [routes[old] for old in order]
@@ -928,15 +1003,18 @@ class _Solver:
             routes = isinstance(self.model, _RouteModel)
             gsec = self.params.subtours == "gsec" and not routes
             cycles = _subtours(self.model, value) if gsec else []  # type: ignore[arg-type]
-            plan = (
-                self.model.decode(self.problem, value)
-                if routes
-                else (
-                    _plan_of(self.problem, self.model, value)
-                    if not cycles
-                    else _repair(self.problem, self.model, value)
-                )
-            )
+            if routes:
+                plan: Plan | None = self.model.decode(self.problem, value)  # type: ignore[attr-defined]
+            elif not cycles:
+                plan = _plan_of(self.problem, self.model, value)
+            else:
+                plan = _repair(self.problem, self.model, value)
+                if plan is not None:
+                    # the next round's start: its insertions may have reordered the route
+                    # costs of identical robots, and a plan the model cannot take is no start
+                    plan = _canonical(self.problem, plan)
+                    if _start_values(self.problem, self.model, plan) is None:
+                        plan = None
             if plan is not None:
                 key = _key(self.problem, plan)
                 if _better(key, best_key):
@@ -1020,13 +1098,13 @@ class _Solver:
         """Run HiGHS once from ``start``; return its status, info and solution (if any)."""
         if left is not None:
             h.setOptionValue("time_limit", max(left, 1e-3))
-        if start is not None:
+        values = None if start is None else _start_values(self.problem, self.model, start)
+        if start is not None and values is None:
+            log.debug("the best plan so far does not fit the model: solving without it")
+            start = None
+        if values is not None:
             solution = self.highspy.HighsSolution()
-            solution.col_value = (
-                self.model.encode(self.problem, start)
-                if isinstance(self.model, _RouteModel)
-                else _start_vector(self.problem, self.model, start)
-            ).tolist()
+            solution.col_value = values.tolist()
             solution.value_valid = True
             h.setSolution(solution)
         h.run()
@@ -1112,10 +1190,6 @@ def solve_milp(
         deadline = started + time_limit - max(_MARGIN_MIN_S, _MARGIN_SHARE * time_limit)
     highspy = _import_highspy()
     start = _warm_start_plan(problem, params, options, rng, time_limit, stop)
-    start_objective = None
-    if start is not None:
-        start = _canonical(problem, start)
-        start_objective = _key(problem, start)[0]
 
     route_columns = sum(
         2 ** len(np.unique(problem.task_site[problem.capable[k]]))
@@ -1130,6 +1204,11 @@ def solve_milp(
     else:
         model, rows = _layout(problem, mtz=params.subtours == "mtz")
     lp = _hlp(highspy, model, rows, problem)
+    start_objective = None
+    if start is not None:
+        start = _usable_start(problem, model, start)
+    if start is not None:
+        start_objective = _key(problem, start)[0]
     seed = int(rng.integers(0, 2**31 - 1))
     if deadline is not None and (formulation == "arcs" or model.num_cols > _ROUTE_SMALL_COLUMNS):
         deadline -= min(_ARC_MARGIN_S, 0.25 * (deadline - time.perf_counter()))
