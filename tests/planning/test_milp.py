@@ -3,6 +3,7 @@ infeasible budgets; both formulations (route columns, arcs with GSECs) and the e
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 
@@ -17,6 +18,7 @@ from uavmrta.planning.checker import check_plan
 from uavmrta.planning.plan import Plan
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import ProblemData
+from uavmrta.planning.solvers import milp
 from uavmrta.planning.solvers.milp import (
     _canonical,
     _route_layout,
@@ -287,3 +289,38 @@ def test_a_start_the_model_cannot_take_is_skipped(model):
     result, report = solve(tight, solver="milp", options={**options, "start_plan": over})
     assert report.objective_value == pytest.approx(tight_exact.objective_value, rel=1e-6)
     assert result.stats["status"] == "optimal"
+
+
+def test_no_dual_bound_is_none_not_infinity():
+    # 0.05 s on 31 sites: HiGHS stops with the start and, as a rule, no dual bound yet
+    problem = random_problem(11, sites=31, tasks=60, robots=6, objective="minmax")
+    start, _ = solve(problem, solver="ga-paper", options={"population": 20, "generations": 5})
+    result = solve_milp(
+        problem, rng=np.random.default_rng(0), time_limit=0.05, options={"start_plan": start.plan}
+    )
+    stats = result.stats
+    json.dumps(stats, allow_nan=False)  # what a plan file can hold
+    assert (stats["objective_bound"] is None) == (stats["gap"] is None)
+    assert check_plan(problem, result.plan).ok
+
+
+def test_an_infeasible_verdict_keeps_the_plan_in_hand(monkeypatch):
+    # HiGHS calling the model infeasible while a checked start is in hand is its tolerances
+    # speaking: the start comes back, unproven, rather than an InfeasibleError
+    import highspy
+
+    problem = random_problem(2, sites=6, tasks=6, robots=2)
+    start, _ = solve(problem, solver="brute-force")
+    verdict = (highspy.HighsModelStatus.kInfeasible, _Info(), None)
+    monkeypatch.setattr(milp._Solver, "_run", lambda self, h, start, left: verdict)
+    result = solve_milp(problem, rng=np.random.default_rng(0), options={"start_plan": start.plan})
+    assert result.plan == start.plan
+    assert result.stats["status"] == "unproven"
+    assert result.stats["highs_status"] == "infeasible"
+    with pytest.raises(InfeasibleError, match="MILP proves"):
+        solve_milp(problem, rng=np.random.default_rng(0), options=COLD)
+
+
+class _Info:
+    mip_node_count = 0
+    mip_dual_bound = -np.inf

@@ -64,16 +64,22 @@ the second solve runs only when the first proved its optimum and time remains.
 
 A starting solution (the GA-LNS's plan by default, or any ``start_plan`` given) gives the branch
 and bound an incumbent from the first node, so a time limit always returns a plan at least as
-good as the start. ``stats`` report ``status`` (``"optimal"``, ``"time limit"`` or
-``"interrupted"``), ``objective_bound`` (the best dual bound on the objective) and ``gap``
-(relative, as HiGHS defines it: |objective - bound| / |objective|).
+good as the start. A start the model cannot take is logged and skipped (``start_objective``
+None): one that visits a site where the robot has no task it can do, or breaks a budget by
+more than `_BUDGET_TOLERANCE` (the checker allows 1e-6). ``stats`` report ``status``
+(``"optimal"``, ``"time limit"``, ``"interrupted"``, or ``"unproven"`` when HiGHS found the
+model infeasible yet a checked plan was in hand, a matter of its tolerances),
+``objective_bound`` (the best dual bound on the objective) and ``gap`` (relative, as HiGHS
+defines it: |objective - bound| / |objective|); both None when there is no finite dual bound
+(the plan file would otherwise hold the non-standard JSON ``-Infinity`` and ``Infinity``).
 
 The time limit covers everything (warm start, model building, every round, the second solve):
 HiGHS gets the time left minus a margin for its own overshoot and the work after it (2% of the
 limit, and up to `_ARC_MARGIN_S` more for the arc model, whose presolve HiGHS does not
-interrupt), and the interrupt callbacks also check the deadline. A ``stop`` event set during the
-solve interrupts HiGHS through the same callbacks (checked between simplex iterations and MIP
-nodes) and returns the best plan so far; before any plan exists, `KeyboardInterrupt`.
+interrupt, and for route models over `_ROUTE_SMALL_COLUMNS` columns), and the interrupt
+callbacks also check the deadline. A ``stop`` event set during the solve interrupts HiGHS
+through the same callbacks (checked between simplex iterations and MIP nodes) and returns the
+best plan so far; before any plan exists, `KeyboardInterrupt`.
 """
 
 from __future__ import annotations
@@ -982,7 +988,9 @@ class _Solver:
             rounds += 1
             nodes += int(info.mip_node_count)
             if status == kind.kInfeasible:
-                return _Outcome(None, "infeasible", bound, nodes, rounds, len(self.cuts.lower))
+                # with a plan in hand (checked, and within the model's tolerances) this is
+                # HiGHS's tolerances speaking, not a proof: keep the plan, unproven
+                return _Outcome(best, "infeasible", bound, nodes, rounds, len(self.cuts.lower))
             if math.isfinite(info.mip_dual_bound):
                 bound = max(bound, float(info.mip_dual_bound))
             optimal = status == kind.kOptimal
@@ -1218,7 +1226,7 @@ def solve_milp(
         None if deadline is None else now + _ROOT_SHARE * (deadline - now)
     )
     first = solver.solve(start)
-    if first.status == "infeasible":
+    if first.status == "infeasible" and first.plan is None:
         raise InfeasibleError(
             "the MILP proves that no plan meets every budget"
             + ("" if np.isinf(problem.budget).all() else f" (budgets {problem.budget.tolist()})")
@@ -1257,10 +1265,24 @@ def solve_milp(
             nodes, rounds = nodes + second.nodes, rounds + second.rounds
             interrupted = second.status == "interrupted"
             tie_break = "optimal" if second.status == "optimal" else second.status
-    gap = 0.0 if optimal else (abs(objective - bound) / abs(objective) if objective else 0.0)
+    gap: float | None = (
+        0.0 if optimal else (abs(objective - bound) / abs(objective) if objective else 0.0)
+    )
+    if not math.isfinite(bound):  # no dual bound: None, not -inf / inf (not JSON)
+        bound_stat, gap = None, None
+    else:
+        bound_stat = bound
     if progress is not None:
         progress(1.0, objective)
-    status = "optimal" if optimal else ("interrupted" if interrupted else "time limit")
+    status = (
+        "optimal"
+        if optimal
+        else "interrupted"
+        if interrupted
+        else "unproven"
+        if first.status == "infeasible"
+        else "time limit"
+    )
     return SolveResult(
         plan=plan,
         solver="milp",
@@ -1270,7 +1292,7 @@ def solve_milp(
             "status": status,
             "highs_status": first.status,
             "objective": objective,
-            "objective_bound": bound,
+            "objective_bound": bound_stat,
             "gap": gap,
             "start_objective": start_objective,
             "nodes": nodes,
