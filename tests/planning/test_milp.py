@@ -61,6 +61,7 @@ def test_milp_equals_brute_force_on_tiny_missions(seed, objective, budget_slack,
     assert result.stats["status"] == "optimal"
     assert result.stats["gap"] <= 1e-6
     assert result.stats["objective_bound"] == pytest.approx(exact.objective_value, rel=1e-6)
+    assert result.stats["objective"] == report.objective_value  # of the final plan
     if objective == "minmax":  # the second solve breaks ties by the sum, as brute force does
         assert result.stats["minmax_tie_break"] == "optimal"
         assert sum(report.route_costs) == pytest.approx(sum(exact.route_costs), rel=1e-6)

@@ -76,10 +76,11 @@ defines it: |objective - bound| / |objective|); both None when there is no finit
 The time limit covers everything (warm start, model building, every round, the second solve):
 HiGHS gets the time left minus a margin for its own overshoot and the work after it (2% of the
 limit, and up to `_ARC_MARGIN_S` more for the arc model, whose presolve HiGHS does not
-interrupt, and for route models over `_ROUTE_SMALL_COLUMNS` columns), and the interrupt
-callbacks also check the deadline. A ``stop`` event set during the solve interrupts HiGHS
-through the same callbacks (checked between simplex iterations and MIP nodes) and returns the
-best plan so far; before any plan exists, `KeyboardInterrupt`.
+interrupt, and for route models over `_ROUTE_SMALL_COLUMNS` columns; none once the warm start
+has used up the time), and the interrupt callbacks also check the deadline. A ``stop`` event
+set during the solve interrupts HiGHS through the same callbacks (checked between simplex
+iterations and MIP nodes) and returns the best plan so far; before any plan exists,
+`KeyboardInterrupt`.
 """
 
 from __future__ import annotations
@@ -971,11 +972,7 @@ class _Solver:
     def solve(self, start: Plan | None) -> _Outcome:
         """Return the best plan from ``start`` on (None if none), its status and the bound."""
         kind = self.highspy.HighsModelStatus
-        h = self._fresh()
-        if start is not None:
-            # the start is an incumbent already: HiGHS's feasibility jump would only look for
-            # one, and on 50 sites it ran 0.2 s past the time limit without an interrupt check
-            h.setOptionValue("mip_heuristic_run_feasibility_jump", False)
+        h = self._fresh(incumbent=start is not None)
         best, best_key = start, None if start is None else _key(self.problem, start)
         bound, nodes, rounds = -math.inf, 0, 0
         while True:
@@ -1073,8 +1070,14 @@ class _Solver:
     def _left(self) -> float | None:
         return None if self.deadline is None else self.deadline - time.perf_counter()
 
-    def _fresh(self) -> Any:
+    def _fresh(self, incumbent: bool) -> Any:
+        """Return a HiGHS instance with the model and the cuts so far; ``incumbent``: a plan
+        exists already (a start, or the best so far)."""
         h = _highs(self.highspy, self.stop, self.params.threads, self.deadline)
+        if incumbent:
+            # HiGHS's feasibility jump would only look for an incumbent, and on 50 sites it ran
+            # 0.2 s past the time limit without an interrupt check
+            h.setOptionValue("mip_heuristic_run_feasibility_jump", False)
         h.passModel(self.lp)
         h.setOptionValue("mip_rel_gap", self.params.mip_gap)
         h.setOptionValue("random_seed", self.seed)
@@ -1132,7 +1135,7 @@ class _Solver:
             # HiGHS 1.16 can report the optimum of a MIP started with setSolution yet return
             # the start's values; solve again without it rather than return a wrong plan.
             log.info("HiGHS returned its starting values, not its solution: solving without them")
-            h = self._fresh()
+            h = self._fresh(incumbent=True)
             return self._run(h, None, self._left())
         return h.getModelStatus(), info, value
 
@@ -1219,7 +1222,8 @@ def solve_milp(
         start_objective = _key(problem, start)[0]
     seed = int(rng.integers(0, 2**31 - 1))
     if deadline is not None and (formulation == "arcs" or model.num_cols > _ROUTE_SMALL_COLUMNS):
-        deadline -= min(_ARC_MARGIN_S, 0.25 * (deadline - time.perf_counter()))
+        # (no margin once the warm start has overrun the deadline: it would move it later)
+        deadline -= max(0.0, min(_ARC_MARGIN_S, 0.25 * (deadline - time.perf_counter())))
     solver = _Solver(highspy, problem, model, lp, params, seed, deadline, stop)
     now = time.perf_counter()
     root_bound = solver.root_cuts(
@@ -1262,6 +1266,8 @@ def solve_milp(
             second = solver.solve(plan)
             if second.plan is not None:
                 plan = second.plan
+                # the tie-break may lengthen the longest route within HiGHS's tolerance
+                objective = _key(problem, plan)[0]
             nodes, rounds = nodes + second.nodes, rounds + second.rounds
             interrupted = second.status == "interrupted"
             tie_break = "optimal" if second.status == "optimal" else second.status
