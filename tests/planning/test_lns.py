@@ -129,3 +129,67 @@ def test_a_stop_during_the_search_ends_it_early_with_a_checked_plan():
     assert result.stats["interrupted"] is True
     assert result.stats["lns_iterations"] > 0
     assert result.run_time_s < 20.0
+
+
+def test_the_search_starts_from_a_plan_built_from_empty_routes_when_it_is_better():
+    """No move at all: the constructions alone replace the two-specialist start with the
+    all-sensor robot's single tour (each site's two tasks priced as one visit)."""
+    problem = _all_sensor_robot_problem()
+    start = _split_plan(problem)
+    plan, moves, _ = improve(
+        problem, start, np.random.default_rng(0), LNSParams(iterations=0, constructions=4)
+    )
+    assert moves == 0
+    assert check_plan(problem, plan).ok
+    assert plan.used_robots() == (0,)
+    unbuilt, _, _ = improve(
+        problem, start, np.random.default_rng(0), LNSParams(iterations=0, constructions=0)
+    )
+    assert unbuilt == start
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [{"start_temperature": 0.0}, {"end_temperature": 2.0}, {"string_weight": -1.0},
+     {"blink": 1.0}, {"mean_removed": 0.0}],
+)  # fmt: skip
+def test_bad_search_parameters_are_refused_with_their_names(bad):
+    with pytest.raises(ValueError, match="|".join(bad)):
+        LNSParams(**bad)
+
+
+def test_a_generalist_doing_every_site_is_tried_even_when_specialists_win_each_site():
+    """Sites alternate between needing (m0, m1) and (m1, m2). Specialist r1 (m0, m1) and r2
+    (m1, m2) are 20% cheaper per metre and cover a whole site each, so a greedy build with the
+    whole fleet starts them and the circle is flown twice (1.6 x); generalist r0 alone flies it
+    once (1.0 x). The construction in which r0 takes every task it can finds that plan."""
+    sites = 12
+    angle = np.linspace(0, 2 * np.pi, sites, endpoint=False)
+    xy = np.vstack([[0.0, 0.0], np.c_[100 + 50 * np.cos(angle), 50 * np.sin(angle)]])
+    distance = np.linalg.norm(xy[:, None] - xy[None, :], axis=2)
+    needs = [(0, 1) if i % 2 else (1, 2) for i in range(1, sites + 1)]
+    problem = ProblemData.build(
+        name="generalist",
+        objective="minsum",
+        cost=distance[None] * np.array([1.0, 0.8, 0.8])[:, None, None],
+        carries=np.array([[True, True, True], [True, True, False], [False, True, True]]),
+        task_site=np.repeat(np.arange(1, sites + 1), 2),
+        task_measurement=np.array([q for pair in needs for q in pair]),
+        budget=np.full(3, np.inf),
+        site_ids=tuple(f"s{i}" for i in range(sites + 1)),
+        robot_ids=("r0", "r1", "r2"),
+        measurement_ids=("m0", "m1", "m2"),
+    )
+    circle = list(range(1, sites + 1))
+    split = Plan.of(
+        [[], [i for i in circle if i % 2], [i for i in circle if not i % 2]],
+        [1 if problem.task_site[t] % 2 else 2 for t in range(problem.num_tasks)],
+    )
+    assert check_plan(problem, split).ok
+    plan, _, _ = improve(
+        problem, split, np.random.default_rng(0), LNSParams(iterations=0, constructions=4)
+    )
+    assert plan.used_robots() == (0,)
+    assert (
+        check_plan(problem, plan).objective_value < 0.8 * check_plan(problem, split).objective_value
+    )

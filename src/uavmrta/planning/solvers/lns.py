@@ -55,11 +55,28 @@ class LNSParams:
     """Price per unit of cost over a budget in the search (inf: budgets are never broken);
     the plan returned is always within budgets if the start or any plan seen was."""
     two_opt: bool = True
-    """Run 2-opt on the routes each move changed (SISR itself does not)."""
+    """Run 2-opt, then or-opt, on the routes each move changed (SISR itself does not)."""
     constructions: int = 8
-    """Plans built from nothing before the search; it starts from the best of them and the GA's."""
+    """Plans built from nothing with the whole fleet before the search, plus one per robot taking
+    every task it can; the search starts from the best of them and the GA's (0: the GA's)."""
     seconds_share: float = 0.8
     """Share of a ``--time-limit`` left to the search; the GA gets the rest."""
+
+    def __post_init__(self) -> None:
+        if self.iterations < 0 or self.constructions < 0 or self.max_string < 1:
+            raise ValueError("iterations and constructions must be >= 0, max_string >= 1")
+        if not 0 < self.end_temperature <= self.start_temperature:
+            raise ValueError("temperatures must satisfy 0 < end_temperature <= start_temperature")
+        weights = (self.string_weight, self.random_tasks_weight, self.whole_routes_weight)
+        if min(weights) < 0 or sum(weights) <= 0:
+            raise ValueError(
+                "string_weight, random_tasks_weight and whole_routes_weight must be >= 0 "
+                "with a positive sum"
+            )
+        if not 0 <= self.blink < 1 or not 0 <= self.seconds_share <= 1:
+            raise ValueError("blink must be in [0, 1) and seconds_share in [0, 1]")
+        if self.mean_removed <= 0 or self.sum_weight < 0 or self.budget_weight < 0:
+            raise ValueError("mean_removed must be > 0, sum_weight and budget_weight >= 0")
 
 
 @dataclass(frozen=True)
@@ -162,7 +179,7 @@ def improve(
     seed_numba(int(rng.integers(2**31 - 1)))
     current = _state_of(problem, plan)
     built = tuple(a.copy() for a in current)
-    complete = construct(
+    complete = params.constructions > 0 and construct(
         arrays.cost, arrays.task_site, arrays.capable, arrays.budget, arrays.penalty,
         arrays.depot_distance, minmax, order_weights, params.blink, params.constructions, built,
     )  # fmt: skip
@@ -214,7 +231,7 @@ def improve(
         if deadline is not None:  # aim each chunk at _CHUNK_SECONDS of work
             chunk = max(1, int(chunk * min(4.0, _CHUNK_SECONDS / max(took, 1e-6))))
         else:
-            chunk = min(chunk * 2, 1024)
+            chunk = min(chunk * 2, 256)  # fixed sizes keep the run reproducible
         if progress is not None:
             progress(min(end_fraction, 1.0), plan_key(problem.objective, best[4].tolist())[0])
     return _plan_of(best), moves_done, interrupted

@@ -8,10 +8,12 @@ reach the best vehicle-routing results, adapted to this problem's tasks and per-
   near a random site (all the robot's tasks there go), a few random tasks (so the measurements of
   one site can change robot one at a time), or every task of one to three robots;
 * recreate puts the removed tasks back, site by site (random order, far from the depot first or
-  close first), each where it adds least to the objective (a robot already at the site takes it
-  for free; budgets are never exceeded), skipping each candidate position with a small "blink"
-  probability so that equal-looking plans are not always rebuilt the same way;
-* 2-opt then runs on the routes the move changed;
+  close first), each where it adds least to the objective per task (a robot already at the site
+  takes it for free; a budget is never exceeded by an insertion: a task that fits none is left
+  out at a price and tried again by later moves), skipping each candidate position but the first
+  with a small "blink" probability so that equal-looking plans are not always rebuilt the same
+  way;
+* 2-opt, then or-opt, run on the routes the move changed;
 * a trial plan is kept when ``f(trial) < f(current) - T ln U`` (simulated annealing), T falling
   geometrically over the run; the best plan seen is kept aside.
 
@@ -20,6 +22,10 @@ robot k visits in order (depot left out), ``assign[t]`` the robot of task t, ``c
 many of robot k's tasks are at site i (k visits i exactly when it is positive), ``route_cost[k]``.
 The Python driver (`uavmrta.planning.solvers.lns`) calls `anneal` in chunks of moves so that it
 can watch the clock and the user's stop request between them.
+
+On costs without the triangle inequality (precomputed instances may have them) removing a site
+can lengthen a route, even past its budget: such a plan has a positive excess, is priced for it,
+and can never become the best plan, which is compared on left-out tasks, then excess, first.
 """
 
 from __future__ import annotations
@@ -45,6 +51,9 @@ def seed_numba(seed: int) -> None:
 
 @njit(cache=True)
 def _route_cost(cost_k: NDArray[np.float64], route: NDArray[np.int64], length: int) -> float:
+    """Cost of depot -> route -> depot; an empty route costs nothing (the robot stays)."""
+    if length == 0:
+        return 0.0
     total = 0.0
     previous = 0
     for p in range(length):
@@ -104,7 +113,7 @@ def _better(
 ) -> bool:
     """True when key ``a`` is lower than ``b`` beyond rounding, term by term (penalty aside)."""
     for i in range(4):
-        scale = _TOLERANCE * max(1.0, abs(b[i]))
+        scale = _TOLERANCE * max(1.0, abs(b[i])) if np.isfinite(b[i]) else 0.0
         if a[i] < b[i] - scale:
             return True
         if a[i] > b[i] + scale:
@@ -471,12 +480,12 @@ def _polish_changed(
     route_cost: NDArray[np.float64],
     changed: NDArray[np.bool_],
 ) -> None:
-    """2-opt the changed routes and price them again."""
+    """2-opt, then or-opt, the changed routes, and price them again."""
     for k in range(lens.shape[0]):
         if not changed[k]:
             continue
         n = lens[k]
-        if n >= 3:
+        if n >= 2:  # two sites: the reverse order may be cheaper on asymmetric costs
             tour = np.zeros(n + 2, dtype=np.int64)
             tour[1 : n + 1] = routes[k, :n]
             _two_opt(tour, cost[k])
@@ -625,19 +634,30 @@ def construct(
         NDArray[np.float64],
     ],
 ) -> bool:
-    """Replace ``state`` with the best of ``tries`` plans built from nothing by `_recreate`.
+    """Replace ``state`` with the best plan built from nothing by `_recreate`: ``tries`` with
+    the whole fleet, then one per robot k in which k takes every task it can do.
 
-    Returns False (``state`` unchanged) when every try left a task out. A plan built from empty
-    routes starts the robot that is cheapest per task over whole sites, which the GA and
-    moves out of its plan may never try: a robot carrying every sensor, say, when specialised
-    robots are cheaper per task but need two visits per site.
+    Returns False (``state`` unchanged) when every try left a task out. Plans built from empty
+    routes try what moves out of the GA's plan may never reach: a robot carrying every sensor
+    doing the whole mission, when specialised robots are cheaper per task but need two visits
+    per site (on one 100-site case of the quality suite, one all-sensor robot's single tour is
+    23% cheaper than the two specialists' the search otherwise settles on). The whole fleet's
+    greedy starts the specialists there, so each robot also gets a try of its own.
     """
     routes, lens, assign, count, route_cost = state
     robots = lens.shape[0]
     all_tasks = np.arange(task_site.shape[0])
-    best_key = (np.inf, np.inf, np.inf, np.inf, np.inf)
+    best_key = (0.0, 0.0, 0.0, 0.0, 0.0)  # read only once ``found``
     found = False
-    for _ in range(tries):
+    for attempt in range(tries + robots):
+        allowed = capable
+        if attempt >= tries:  # robot k takes every task it can, the others the rest
+            k = attempt - tries
+            allowed = capable.copy()
+            for t in range(task_site.shape[0]):
+                if capable[k, t]:
+                    allowed[:, t] = False
+                    allowed[k, t] = True
         trial_routes = np.zeros_like(routes)
         trial_lens = np.zeros_like(lens)
         trial_assign = np.full_like(assign, -1)
@@ -648,14 +668,14 @@ def construct(
             all_tasks, all_tasks.size, task_site, depot_distance, order_weights
         )
         _recreate(
-            order, cost, task_site, capable, budget, minmax, blink, np.inf,
+            order, cost, task_site, allowed, budget, minmax, blink, np.inf,
             trial_routes, trial_lens, trial_assign, trial_count, trial_cost, changed,
         )  # fmt: skip
         if np.any(trial_assign < 0):
             continue
         _polish_changed(cost, trial_routes, trial_lens, trial_cost, changed)
         key = _key(trial_cost, budget, trial_assign, penalty, minmax)
-        if _better(key, best_key):
+        if not found or _better(key, best_key):
             best_key = key
             found = True
             routes[:] = trial_routes
