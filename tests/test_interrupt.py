@@ -15,6 +15,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,9 +23,10 @@ import pytest
 from helpers import random_problem
 from helpers import run_cli as run
 from uavmrta.planning.interrupt import STOPPING, stop_on_interrupt
+from uavmrta.planning.plan import Plan
 from uavmrta.planning.plan_file import read_plan
 from uavmrta.planning.planner import solve
-from uavmrta.planning.solvers import SOLVERS
+from uavmrta.planning.solvers import SOLVERS, SolveResult
 from uavmrta.planning.verify import verify_plan_file
 
 
@@ -180,6 +182,34 @@ def test_a_solver_that_cannot_stop_still_exits_130_and_says_so(monkeypatch, caps
     code, out, _ = run(monkeypatch, capsys, "plan", "--solver", "ga-paper", "--out", str(out_file))
     assert code == 130 and out_file.exists()
     assert "cannot stop early" in out
+
+
+def test_an_interrupted_plan_over_a_budget_exits_130_not_3(monkeypatch, capsys, tmp_path):
+    """Stopped before the search reached the budgets, the best plan breaks one: that is not the
+    "no plan within the budgets" verdict of a finished search (exit 3), and nothing is written."""
+
+    def stopped_over_budget(problem, **_):
+        """Ctrl-C, then the best plan so far: every task on robot 0, far over its budget."""
+        signal.raise_signal(signal.SIGINT)
+        sites = sorted({int(i) for i in problem.task_site})
+        plan = Plan.of([sites] + [[]] * (problem.num_robots - 1), [0] * problem.num_tasks)
+        return SolveResult(plan, "ga-paper", {}, 0.1, {"interrupted": True})
+
+    monkeypatch.setitem(SOLVERS, "ga-paper", stopped_over_budget)
+    document = json.loads(Path(_instance(tmp_path / "big.json", sites=20)).read_text())
+    for robot in document["robots"]:
+        robot["sensors"], robot["budget"] = ["a", "b", "c"], 3000.0
+    instance = tmp_path / "budgets.json"
+    instance.write_text(json.dumps(document))
+    out_file = tmp_path / "p.json"
+    code, _, err = run(
+        monkeypatch, capsys, "plan", "--instance", str(instance), "--solver", "ga-paper",
+        "--out", str(out_file),
+    )  # fmt: skip
+    assert code == 130, err
+    assert not out_file.exists()
+    assert "interrupted: no plan within every budget found yet" in err
+    assert "over its budget" in err and "Traceback" not in err
 
 
 def _stop_aware(solver: str) -> bool:

@@ -187,6 +187,12 @@ def plan(
     except KeyboardInterrupt:  # Ctrl-C twice, or once before the solver had any plan
         err.print("aborted: no plan written")
         sys.exit(EXIT_INTERRUPTED)
+    except InfeasibleError as exc:
+        if not stop.is_set():
+            raise
+        # Stopped before the search reached the budgets: not a verdict on the mission (exit 3).
+        err.print(f"interrupted: no plan within every budget found yet; {escape(str(exc))}")
+        sys.exit(EXIT_INTERRUPTED)
     document = plan_document(
         problem, result, report, seed=seed, mission=loaded, costs=costs, instance=instance
     )

@@ -24,7 +24,6 @@ from uavmrta.planning.solvers.base import Progress, SolveResult
 
 MAX_ASSIGNMENTS = 200_000
 MAX_SITES = 8
-_CHECK_EVERY = 256
 
 
 def solve_brute_force(
@@ -65,8 +64,9 @@ def solve_brute_force(
     least_over: tuple[float, int] | None = None  # (excess, robot) of the least-violating plan
     interrupted = timed_out = False
     for n, assignment in enumerate(itertools.product(*choices)):
-        if n % _CHECK_EVERY == 0 and n > 0:
-            # A few hundred assignments take milliseconds: checking more often buys nothing.
+        if n > 0:
+            # Every assignment: pricing a new (robot, site set) can enumerate 40,320 tours
+            # (0.2-0.4 s), and a look at the clock and the event costs ~100 ns.
             if stop is not None and stop.is_set():
                 interrupted = True
                 break
