@@ -223,8 +223,9 @@ def improve(
             arrays.cost, arrays.task_site, arrays.capable, arrays.site_ptr, arrays.site_tasks,
             arrays.budget, arrays.penalty, arrays.neighbours, arrays.depot_distance, minmax,
             ruin_weights, order_weights, params.mean_removed, params.max_string, params.blink,
-            params.sum_weight, params.budget_weight, params.two_opt, chunk, temperature_start * ratio**fraction,
-            temperature_start * ratio**end_fraction, current, best,
+            params.sum_weight, params.budget_weight, params.two_opt, chunk,
+            temperature_start * ratio**fraction, temperature_start * ratio**end_fraction,
+            current, best,
         )  # fmt: skip
         moves_done += chunk
         took = time.perf_counter() - tick
