@@ -45,7 +45,8 @@ class LNSParams:
     string_weight: float = 0.7
     random_tasks_weight: float = 0.2
     whole_routes_weight: float = 0.02
-    """How often a move ruins strings of sites, random tasks, or every task of one to three robots."""
+    """How often a move ruins strings of sites, random tasks, or every task of one to three
+    robots (relative weights)."""
     start_temperature: float = 1.0
     end_temperature: float = 0.01
     """Annealing temperatures, as shares of the starting plan's mean leg cost."""

@@ -4,9 +4,9 @@ Two formulations of the same problem (``formulation``, default ``"auto"``):
 
 - **route columns** (``"routes"``, chosen when the robots' site sets number at most
   `ROUTE_MAX_COLUMNS`, as on paper-size missions): a binary column per robot and set of sites
-  it may visit, costed by the cheapest tour of the set (Held-Karp), so tours, flow conservation, subtours and
-  budgets are settled inside the columns; explicit assignment ``y[t, k]`` as below, visits as
-  sums of columns. Its LP relaxation is that of a set partitioning, much tighter than the arc
+  it may visit, costed by the cheapest tour of the set (Held-Karp), so tours, flow conservation,
+  subtours and budgets are settled inside the columns; explicit assignment ``y[t, k]`` as below,
+  visits as sums of columns. Its LP relaxation is that of a set partitioning, much tighter than the arc
   model's: it proves the optimum of all 82 paper-size cases of the benchmark within 1 s (0.55 s
   at most), where the arc model proves 41% with GSECs and 17% with MTZ, leaving gaps of 5-35%
   on the others (benchmarks/results/milp.md).
@@ -37,8 +37,8 @@ Constraints:
 - subtour elimination, by default **generalised subtour elimination constraints** (GSECs)
   ``sum_{i, j in S} x[i, j, k] <= sum_{i in S - m} v[i, k]`` for every m in S: those of the
   two-site sets from the start (robots with at most 20 sites), the others as the LP or a
-  solution shows them violated (see below). ``subtours="mtz"`` keeps the earlier model, MTZ with the Desrochers-Laporte lifting
-  ``u_i - u_j + n_k x[i, j, k] + (n_k - 2) x[j, i, k] <= n_k - 1``, whose LP bound is far
+  solution shows them violated (see below). ``subtours="mtz"`` keeps the earlier model, MTZ
+  with the Desrochers-Laporte lifting ``u_i - u_j + n_k x[i, j, k] + (n_k - 2) x[j, i, k] <= n_k - 1``, whose LP bound is far
   weaker (17% of the paper-size cases proven within 1 s, against 41% with GSECs);
 - budgets B_k (equation 6), for robots that have one;
 - symmetry breaking between identical robots (same costs, sensors and budget): the lower index
