@@ -38,7 +38,8 @@ Constraints:
   ``sum_{i, j in S} x[i, j, k] <= sum_{i in S - m} v[i, k]`` for every m in S: those of the
   two-site sets from the start (robots with at most 20 sites), the others as the LP or a
   solution shows them violated (see below). ``subtours="mtz"`` keeps the earlier model, MTZ
-  with the Desrochers-Laporte lifting ``u_i - u_j + n_k x[i, j, k] + (n_k - 2) x[j, i, k] <= n_k - 1``, whose LP bound is far
+  with the Desrochers-Laporte lifting
+  ``u_i - u_j + n_k x[i, j, k] + (n_k - 2) x[j, i, k] <= n_k - 1``, whose LP bound is far
   weaker (17% of the paper-size cases proven within 1 s, against 41% with GSECs);
 - budgets B_k (equation 6), for robots that have one;
 - symmetry breaking between identical robots (same costs, sensors and budget): the lower index
