@@ -495,6 +495,29 @@ def _polish_changed(
 
 
 @njit(cache=True)
+def _copy_plan(
+    routes: NDArray[np.int64],
+    lens: NDArray[np.int64],
+    assign: NDArray[np.int64],
+    count: NDArray[np.int64],
+    route_cost: NDArray[np.float64],
+    into: tuple[
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.float64],
+    ],
+) -> None:
+    """Copy a plan's five arrays into another plan's, in place."""
+    into[0][:] = routes
+    into[1][:] = lens
+    into[2][:] = assign
+    into[3][:] = count
+    into[4][:] = route_cost
+
+
+@njit(cache=True)
 def anneal(
     cost: NDArray[np.float64],
     task_site: NDArray[np.int64],
@@ -540,13 +563,10 @@ def anneal(
     routes are not invisible. Returns how many moves were accepted.
     """
     routes, lens, assign, count, route_cost = current
-    best_routes, best_lens, best_assign, best_count, best_cost = best
+    best_assign, best_cost = best[2], best[4]
     robots = lens.shape[0]
-    trial_routes = routes.copy()
-    trial_lens = lens.copy()
-    trial_assign = assign.copy()
-    trial_count = count.copy()
-    trial_cost = route_cost.copy()
+    trial = (routes.copy(), lens.copy(), assign.copy(), count.copy(), route_cost.copy())
+    trial_routes, trial_lens, trial_assign, trial_count, trial_cost = trial
     removed = np.empty(assign.shape[0], dtype=np.int64)
     left_out = np.flatnonzero(assign < 0)
     changed = np.zeros(robots, dtype=np.bool_)
@@ -559,11 +579,7 @@ def anneal(
     accepted = 0
     for move in range(moves):
         temperature = temperature_start * ratio ** (move / max(moves, 1))
-        trial_routes[:] = routes
-        trial_lens[:] = lens
-        trial_assign[:] = assign
-        trial_count[:] = count
-        trial_cost[:] = route_cost
+        _copy_plan(routes, lens, assign, count, route_cost, trial)
         changed[:] = False
         draw = np.random.random() * weights[-1]
         if draw < weights[STRING]:
@@ -596,21 +612,13 @@ def anneal(
         trial_key = _key(trial_cost, budget, trial_assign, penalty, minmax)
         trial_value = _value(trial_key, minmax, sum_weight, budget_weight)
         if trial_value < value - temperature * np.log(np.random.random()):
-            routes[:] = trial_routes
-            lens[:] = trial_lens
-            assign[:] = trial_assign
-            count[:] = trial_count
-            route_cost[:] = trial_cost
+            _copy_plan(trial_routes, trial_lens, trial_assign, trial_count, trial_cost, current)
             value = trial_value
             left_out = np.flatnonzero(assign < 0)
             accepted += 1
             if _better(trial_key, best_key):
                 best_key = trial_key
-                best_routes[:] = routes
-                best_lens[:] = lens
-                best_assign[:] = assign
-                best_count[:] = count
-                best_cost[:] = route_cost
+                _copy_plan(routes, lens, assign, count, route_cost, best)
     return accepted
 
 
@@ -678,9 +686,5 @@ def construct(
         if not found or _better(key, best_key):
             best_key = key
             found = True
-            routes[:] = trial_routes
-            lens[:] = trial_lens
-            assign[:] = trial_assign
-            count[:] = trial_count
-            route_cost[:] = trial_cost
+            _copy_plan(trial_routes, trial_lens, trial_assign, trial_count, trial_cost, state)
     return found
