@@ -104,6 +104,7 @@ from scipy.sparse import coo_matrix
 
 from uavmrta.errors import InfeasibleError, MissingExtraError
 from uavmrta.planning.checker import check_plan
+from uavmrta.planning.highs_process import HighsProcess
 from uavmrta.planning.plan import Plan, plan_key, tour_cost
 from uavmrta.planning.problem import ProblemData
 from uavmrta.planning.solvers.base import Progress, SolveResult
@@ -965,9 +966,12 @@ class _Solver:
         seed: int,
         deadline: float | None,
         stop: threading.Event | None,
+        child: HighsProcess | None = None,
+        arrays: dict[str, Any] | None = None,
     ) -> None:
         self.highspy, self.problem, self.model, self.lp = highspy, problem, model, lp
         self.params, self.seed, self.deadline, self.stop = params, seed, deadline, stop
+        self.child, self.arrays = child, arrays  # arrays: of the lp, for the child's jobs
         self.cuts = _Rows()
 
     def solve(self, start: Plan | None) -> _Outcome:
@@ -1072,25 +1076,33 @@ class _Solver:
         return None if self.deadline is None else self.deadline - time.perf_counter()
 
     def _fresh(self, incumbent: bool) -> Any:
-        """Return a HiGHS instance with the model and the cuts so far; ``incumbent``: a plan
-        exists already (a start, or the best so far)."""
-        h = _highs(self.highspy, self.stop, self.params.threads, self.deadline)
+        """Return a HiGHS instance with the model and the cuts so far (a `_InChild` when HiGHS
+        runs in the child process); ``incumbent``: a plan exists already (a start, or the best
+        so far)."""
+        options: dict[str, Any] = {"mip_rel_gap": self.params.mip_gap, "random_seed": self.seed}
         if incumbent:
             # HiGHS's feasibility jump would only look for an incumbent, and on 50 sites it ran
             # 0.2 s past the time limit without an interrupt check
-            h.setOptionValue("mip_heuristic_run_feasibility_jump", False)
-        h.passModel(self.lp)
-        h.setOptionValue("mip_rel_gap", self.params.mip_gap)
-        h.setOptionValue("random_seed", self.seed)
+            options["mip_heuristic_run_feasibility_jump"] = False
         if isinstance(self.model, _RouteModel):
             # HiGHS's MIP presolve spends some 2 s on the route model's 10^4 columns (10 sites,
             # 4 robots) for hardly a reduction: off, the whole solve takes a few tenths
-            h.setOptionValue("presolve", "off")
+            options["presolve"] = "off"
+        if self.child is not None:
+            return _InChild({"threads": self.params.threads, **options})
+        h = _highs(self.highspy, self.stop, self.params.threads, self.deadline)
+        h.passModel(self.lp)
+        for name, value in options.items():
+            h.setOptionValue(name, value)
         if self.cuts.lower:
             self._add(h, self.cuts, keep=False)
         return h
 
     def _add(self, h: Any, rows: _Rows, keep: bool = True) -> None:
+        if keep:
+            self.cuts.extend(rows)
+        if isinstance(h, _InChild):  # the child gets the cuts with each job
+            return
         matrix = rows.csr(self.model.num_cols)
         h.addRows(
             len(rows.lower),
@@ -1101,28 +1113,49 @@ class _Solver:
             matrix.indices.astype(np.int32),
             matrix.data,
         )
-        if keep:
-            self.cuts.extend(rows)
 
     def _run(
         self, h: Any, start: Plan | None, left: float | None
     ) -> tuple[Any, Any, NDArray[np.float64] | None]:
-        """Run HiGHS once from ``start``; return its status, info and solution (if any)."""
-        if left is not None:
+        """Run HiGHS once from ``start``; return its status, info and solution (if any).
+
+        The one place that knows where HiGHS runs: in this process, or (a `_InChild` from
+        `_fresh`) in the child process, which is killed at the deadline or on ``stop``, the
+        result then being the last incumbent and bound it reported.
+        """
+        if left is not None and not isinstance(h, _InChild):  # the child has the deadline
             h.setOptionValue("time_limit", max(left, 1e-3))
         values = None if start is None else _start_values(self.problem, self.model, start)
         if start is not None and values is None:
             log.debug("the best plan so far does not fit the model: solving without it")
             start = None
-        if values is not None:
-            solution = self.highspy.HighsSolution()
-            solution.col_value = values.tolist()
-            solution.value_valid = True
-            h.setSolution(solution)
-        h.run()
-        info = h.getInfo()
-        found = info.primal_solution_status == 2  # kSolutionStatusFeasible
-        value = np.array(h.getSolution().col_value) if found else None
+        if isinstance(h, _InChild):
+            assert self.child is not None
+            result = self.child.solve(
+                {
+                    **(self.arrays or {}),
+                    # the MinMax tie-break changes these two in the lp
+                    "col_cost": np.asarray(self.lp.col_cost_),
+                    "col_upper": np.asarray(self.lp.col_upper_),
+                    "cuts": self._cut_arrays(),
+                    "options": h.options,
+                    "start": values,
+                },
+                self.deadline,
+                self.stop,
+            )
+            status = getattr(self.highspy.HighsModelStatus, result.status)
+            info, value = result, result.col_value
+        else:
+            if values is not None:
+                solution = self.highspy.HighsSolution()
+                solution.col_value = values.tolist()
+                solution.value_valid = True
+                h.setSolution(solution)
+            h.run()
+            status, info = h.getModelStatus(), h.getInfo()
+            found = info.primal_solution_status == 2  # kSolutionStatusFeasible
+            value = np.array(h.getSolution().col_value) if found else None
         if (
             start is not None
             and value is not None
@@ -1138,46 +1171,84 @@ class _Solver:
             log.info("HiGHS returned its starting values, not its solution: solving without them")
             h = self._fresh(incumbent=True)
             return self._run(h, None, self._left())
-        return h.getModelStatus(), info, value
+        return status, info, value
+
+    def _cut_arrays(self) -> dict[str, Any] | None:
+        """Return the cuts so far as the plain arrays of a child job."""
+        if not self.cuts.lower:
+            return None
+        matrix = self.cuts.csr(self.model.num_cols)
+        return {
+            "lower": np.array(self.cuts.lower),
+            "upper": np.array(self.cuts.upper),
+            "start": matrix.indptr[:-1].astype(np.int32),
+            "index": matrix.indices.astype(np.int32),
+            "value": matrix.data,
+        }
 
 
-def _hlp(highspy: Any, model: _Model | _RouteModel, rows: _Rows, problem: ProblemData) -> Any:
-    """Return the HighsLp of the model."""
-    lp = highspy.HighsLp()
-    lp.num_col_ = model.num_cols
-    lp.num_row_ = len(rows.lower)
+@dataclass
+class _InChild:
+    """Stands for a HiGHS instance when the MIP runs in the child process (`HighsProcess`):
+    the options of its solves; the model and the cuts go with each job."""
+
+    options: dict[str, Any]
+
+
+def _hlp(
+    highspy: Any, model: _Model | _RouteModel, rows: _Rows, problem: ProblemData
+) -> tuple[Any, dict[str, Any]]:
+    """Return the HighsLp of the model, and its plain arrays (a child job's, `HighsProcess`:
+    reading them back from the HighsLp, as lists, would take 0.1 s on 100 sites)."""
     col_cost = np.zeros(model.num_cols)
     col_lower = np.zeros(model.num_cols)
     col_upper = np.ones(model.num_cols)
-    integrality = np.full(model.num_cols, highspy.HighsVarType.kInteger)
+    integer = np.ones(model.num_cols, dtype=np.int8)  # 1: integer, 0: continuous
     for k, cols in enumerate(getattr(model, "order_col", [])):
         col_lower[cols] = 1.0
         col_upper[cols] = max(1.0, float(len(model.nodes[k])))
-        integrality[cols] = highspy.HighsVarType.kContinuous
+        integer[cols] = 0
     if model.z_col is not None:
         # z is at least every task's cheapest round trip: a free bound for the LP
         round_trip = problem.cost[:, 0, problem.task_site] + problem.cost[:, problem.task_site, 0]
         round_trip = np.where(problem.capable, round_trip, np.inf)
         col_lower[model.z_col] = float(round_trip.min(axis=0).max()) if problem.num_tasks else 0.0
         col_upper[model.z_col] = math.inf
-        integrality[model.z_col] = highspy.HighsVarType.kContinuous
+        integer[model.z_col] = 0
         col_cost[model.z_col] = 1.0
     else:
         col_cost[model.cost_cols] = model.arc_costs
+    matrix = rows.csr(model.num_cols).tocsc()
+    arrays = {
+        "num_col": model.num_cols,
+        "num_row": len(rows.lower),
+        "col_cost": col_cost,
+        "col_lower": col_lower,
+        "col_upper": col_upper,
+        "row_lower": np.array(rows.lower),
+        "row_upper": np.array(rows.upper),
+        "a_start": matrix.indptr.astype(np.int32),
+        "a_index": matrix.indices.astype(np.int32),
+        "a_value": matrix.data,
+        "integrality": integer,
+    }
+    kinds = np.array([highspy.HighsVarType.kContinuous, highspy.HighsVarType.kInteger])
+    lp = highspy.HighsLp()
+    lp.num_col_ = model.num_cols
+    lp.num_row_ = len(rows.lower)
     lp.col_cost_ = col_cost
     lp.col_lower_ = col_lower
     lp.col_upper_ = col_upper
-    lp.row_lower_ = np.array(rows.lower)
-    lp.row_upper_ = np.array(rows.upper)
-    lp.integrality_ = integrality.tolist()
-    matrix = rows.csr(model.num_cols).tocsc()
+    lp.row_lower_ = arrays["row_lower"]
+    lp.row_upper_ = arrays["row_upper"]
+    lp.integrality_ = kinds[integer].tolist()
     lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = matrix.indptr.astype(np.int32)
-    lp.a_matrix_.index_ = matrix.indices.astype(np.int32)
-    lp.a_matrix_.value_ = matrix.data
+    lp.a_matrix_.start_ = arrays["a_start"]
+    lp.a_matrix_.index_ = arrays["a_index"]
+    lp.a_matrix_.value_ = arrays["a_value"]
     lp.a_matrix_.num_col_ = lp.num_col_
     lp.a_matrix_.num_row_ = lp.num_row_
-    return lp
+    return lp, arrays
 
 
 def solve_milp(
@@ -1197,12 +1268,6 @@ def solve_milp(
     options = dict(options or {})
     params = MILPParams.from_mapping(options)
     started = time.perf_counter()
-    deadline = None
-    if time_limit is not None:
-        deadline = started + time_limit - max(_MARGIN_MIN_S, _MARGIN_SHARE * time_limit)
-    highspy = _import_highspy()
-    start = _warm_start_plan(problem, params, options, rng, time_limit, stop)
-
     route_columns = sum(
         2 ** len(np.unique(problem.task_site[problem.capable[k]]))
         for k in range(problem.num_robots)
@@ -1210,12 +1275,45 @@ def solve_milp(
     formulation = params.formulation
     if formulation == "auto":
         formulation = "routes" if route_columns <= ROUTE_MAX_COLUMNS else "arcs"
+    # the arc model's MIP runs in a child process, killed at the deadline or on stop (HiGHS's
+    # MIP root does not stop); spawned now, its start-up runs alongside the warm start
+    child = None
+    if formulation == "arcs" and (time_limit is not None or stop is not None):
+        child = HighsProcess()
+    try:
+        if child is not None:
+            child.start()
+        return _solve_milp(
+            problem, params, options, rng, time_limit, progress, stop, started, formulation, child
+        )
+    finally:
+        if child is not None:
+            child.close()
+
+
+def _solve_milp(
+    problem: ProblemData,
+    params: MILPParams,
+    options: Mapping[str, Any],
+    rng: np.random.Generator,
+    time_limit: float | None,
+    progress: Progress | None,
+    stop: threading.Event | None,
+    started: float,
+    formulation: str,
+    child: HighsProcess | None,
+) -> SolveResult:
+    deadline = None
+    if time_limit is not None:
+        deadline = started + time_limit - max(_MARGIN_MIN_S, _MARGIN_SHARE * time_limit)
+    highspy = _import_highspy()
+    start = _warm_start_plan(problem, params, options, rng, time_limit, stop)
     model: _Model | _RouteModel
     if formulation == "routes":
         model, rows = _route_layout(problem)
     else:
         model, rows = _layout(problem, mtz=params.subtours == "mtz")
-    lp = _hlp(highspy, model, rows, problem)
+    lp, arrays = _hlp(highspy, model, rows, problem)
     start_objective = None
     if start is not None:
         start = _usable_start(problem, model, start)
@@ -1225,7 +1323,7 @@ def solve_milp(
     if deadline is not None and (formulation == "arcs" or model.num_cols > _ROUTE_SMALL_COLUMNS):
         # (no margin once the warm start has overrun the deadline: it would move it later)
         deadline -= max(0.0, min(_ARC_MARGIN_S, 0.25 * (deadline - time.perf_counter())))
-    solver = _Solver(highspy, problem, model, lp, params, seed, deadline, stop)
+    solver = _Solver(highspy, problem, model, lp, params, seed, deadline, stop, child, arrays)
     now = time.perf_counter()
     root_bound = solver.root_cuts(
         None if deadline is None else now + _ROOT_SHARE * (deadline - now)
