@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 import numpy as np
 import pytest
@@ -12,7 +13,8 @@ from uavmrta.planning.checker import check_plan
 from uavmrta.planning.plan import Plan, tour_cost
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import ProblemData
-from uavmrta.planning.solvers.lns import LNSParams, improve
+from uavmrta.planning.solvers.lns import LNSParams, _Arrays, _plan_of, _state_of, improve
+from uavmrta.planning.solvers.ruin_recreate import _merge_routes, anneal, seed_numba
 
 GA_FAST = {"population": 30, "generations": 20}
 FAST = {**GA_FAST, "iterations": 3000}
@@ -193,3 +195,57 @@ def test_a_generalist_doing_every_site_is_tried_even_when_specialists_win_each_s
     assert (
         check_plan(problem, plan).objective_value < 0.8 * check_plan(problem, split).objective_value
     )
+
+
+def _anneal_merges_only(problem: ProblemData, start: Plan, moves: int) -> tuple[Any, ...]:
+    """Run only merge moves from ``start`` at a temperature that accepts any plan the move
+    makes; return the current state after them."""
+    arrays = _Arrays.of(problem)
+    current = _state_of(problem, start)
+    best = tuple(a.copy() for a in current)
+    seed_numba(0)
+    anneal(
+        arrays.cost, arrays.task_site, arrays.capable, arrays.site_ptr, arrays.site_tasks,
+        arrays.budget, arrays.penalty, arrays.neighbours, arrays.depot_distance, False,
+        np.array([0.0, 0.0, 0.0, 1.0]), np.array([4.0, 2.0, 1.0]), 10.0, 10, 0.0, 0.0,
+        np.inf, True, moves, 1e12, 1e12, current, best,
+    )  # fmt: skip
+    return current
+
+
+def test_a_merge_gives_both_specialists_routes_to_the_robot_carrying_both_sensors():
+    """Only r0 can take an r1 or r2 route's tasks (the specialists lack each other's sensor), so
+    every merge goes to r0; with r1's and r2's routes both given (half the moves) r0 flies the
+    circle alone, each site once, and the arrays stay consistent."""
+    problem = _all_sensor_robot_problem()
+    split = _split_plan(problem)
+    seen = set()
+    for seed in range(8):
+        arrays, state = _Arrays.of(problem), _state_of(problem, split)
+        routes, lens, assign, count, _ = state
+        seed_numba(seed)
+        changed = np.zeros(problem.num_robots, dtype=bool)
+        taker = _merge_routes(arrays.cost, arrays.capable, routes, lens, assign, count, changed)
+        assert taker == 0
+        given = tuple(k for k in (1, 2) if lens[k] == 0)
+        seen.add(given)
+        plan = _plan_of(state)
+        assert check_plan(problem, plan).ok
+        assert sorted(plan.routes[0]) == list(range(1, problem.num_sites))
+        np.testing.assert_array_equal(
+            count[0] > 0, np.isin(np.arange(problem.num_sites), routes[0, : lens[0]])
+        )
+        assert changed.tolist() == [True] + [k in given for k in (1, 2)]
+    assert seen == {(1,), (2,), (1, 2)}
+
+
+def test_a_merge_that_would_break_a_budget_is_never_made():
+    """With r0's budget below the circle, no merge fits: even at a temperature that accepts any
+    trial, the specialists' plan stays; without the budget the merges happen. (The split plan
+    enters the circle at its far side: polished, the circle costs r0 0.68 of that.)"""
+    problem = _all_sensor_robot_problem()
+    split = _split_plan(problem)
+    circle = tour_cost(problem.cost[0], list(range(1, problem.num_sites)))
+    tight = problem.replaced(budget=np.array([0.6 * circle, np.inf, np.inf]))
+    assert _anneal_merges_only(tight, split, 50)[1][0] == 0
+    assert _anneal_merges_only(problem, split, 50)[1][0] > 0

@@ -45,8 +45,9 @@ class LNSParams:
     string_weight: float = 0.7
     random_tasks_weight: float = 0.2
     whole_routes_weight: float = 0.02
+    merge_weight: float = 0.02
     """How often a move ruins strings of sites, random tasks, or every task of one to three
-    robots (relative weights)."""
+    robots, or gives every task of one or two robots to another one (relative weights)."""
     start_temperature: float = 1.0
     end_temperature: float = 0.01
     """Annealing temperatures, as shares of the starting plan's mean leg cost."""
@@ -68,11 +69,14 @@ class LNSParams:
             raise ValueError("iterations and constructions must be >= 0, max_string >= 1")
         if not 0 < self.end_temperature <= self.start_temperature:
             raise ValueError("temperatures must satisfy 0 < end_temperature <= start_temperature")
-        weights = (self.string_weight, self.random_tasks_weight, self.whole_routes_weight)
-        if min(weights) < 0 or sum(weights) <= 0:
+        weights = (
+            self.string_weight, self.random_tasks_weight, self.whole_routes_weight,
+            self.merge_weight,
+        )  # fmt: skip
+        if min(weights) < 0 or sum(weights[:3]) <= 0:
             raise ValueError(
-                "string_weight, random_tasks_weight and whole_routes_weight must be >= 0 "
-                "with a positive sum"
+                "string_weight, random_tasks_weight, whole_routes_weight and merge_weight must "
+                "be >= 0, the first three with a positive sum"
             )
         if not 0 <= self.blink < 1 or not 0 <= self.seconds_share <= 1:
             raise ValueError("blink must be in [0, 1) and seconds_share in [0, 1]")
@@ -193,8 +197,11 @@ def improve(
     temperature_start = params.start_temperature * mean_leg
     ratio = params.end_temperature / params.start_temperature
     ruin_weights = np.array(
-        [params.string_weight, params.random_tasks_weight, params.whole_routes_weight]
-    )
+        [
+            params.string_weight, params.random_tasks_weight, params.whole_routes_weight,
+            params.merge_weight,
+        ]
+    )  # fmt: skip
     moves_done = 0
     chunk = 16
     interrupted = False

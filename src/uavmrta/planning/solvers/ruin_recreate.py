@@ -39,8 +39,9 @@ from uavmrta.planning.solvers.two_opt import _two_opt
 _TOLERANCE = 1e-9
 _EXCESS_WEIGHT = 10.0
 
-# Ruin kinds, in the order of their probabilities in `anneal`'s ``ruin_weights``.
-STRING, RANDOM_TASKS, WHOLE_ROUTES = 0, 1, 2
+# Move kinds, in the order of their probabilities in `anneal`'s ``ruin_weights``: three ruins,
+# then the merge of whole routes.
+STRING, RANDOM_TASKS, WHOLE_ROUTES, MERGE = 0, 1, 2, 3
 
 
 @njit(cache=True)
@@ -290,6 +291,91 @@ def _ruin_routes(
                 t, task_site, routes, lens, assign, count, changed, removed, n_removed
             )
     return n_removed
+
+
+@njit(cache=True)
+def _merge_routes(
+    cost: NDArray[np.float64],
+    capable: NDArray[np.bool_],
+    routes: NDArray[np.int64],
+    lens: NDArray[np.int64],
+    assign: NDArray[np.int64],
+    count: NDArray[np.int64],
+    changed: NDArray[np.bool_],
+) -> int:
+    """Give every task of one or two random robots to one other robot that can do them all.
+
+    The other robot's route (empty if it was idle) is followed by the given routes, a site
+    they share kept once; the robot chosen is the one for which that joined tour is cheapest,
+    and the polish that follows the move reorders it. Ruin and recreate cannot make this move:
+    with specialists' routes emptied, reinsertion prices one task at a time and gives each to
+    the cheapest specialist again, never to the idle robot carrying both their sensors, whose
+    single tour saves a whole route (15% of the plan on one 100-site case of the quality suite).
+    With one robot's route given to an idle one, the move also swaps a route onto a robot with
+    a lower cost factor. Returns the robot that took the tasks, -1 when none can.
+    """
+    used = np.flatnonzero(lens > 0)
+    if used.size == 0:
+        return -1
+    robots, sites = count.shape
+    given = np.random.permutation(used)[: 1 + int(used.size > 1 and np.random.random() < 0.5)]
+    is_given = np.zeros(robots, dtype=np.bool_)
+    is_given[given] = True
+    tour = np.empty(sites, dtype=np.int64)
+    best_robot, best_cost = -1, np.inf
+    for k in range(robots):
+        if is_given[k]:
+            continue
+        able = True
+        for t in range(assign.shape[0]):
+            if assign[t] >= 0 and is_given[assign[t]] and not capable[k, t]:
+                able = False
+                break
+        if not able:
+            continue
+        n = _joined_tour(routes, lens, k, given, tour)
+        joined = _route_cost(cost[k], tour, n)
+        if joined < best_cost:
+            best_robot, best_cost = k, joined
+    if best_robot < 0:
+        return -1
+    k = best_robot
+    n = _joined_tour(routes, lens, k, given, tour)
+    routes[k, :n] = tour[:n]
+    lens[k] = n
+    changed[k] = True
+    for g in given:
+        count[k] += count[g]
+        count[g] = 0
+        lens[g] = 0
+        changed[g] = True
+    for t in range(assign.shape[0]):
+        if assign[t] >= 0 and is_given[assign[t]]:
+            assign[t] = k
+    return k
+
+
+@njit(cache=True)
+def _joined_tour(
+    routes: NDArray[np.int64],
+    lens: NDArray[np.int64],
+    k: int,
+    given: NDArray[np.int64],
+    tour: NDArray[np.int64],
+) -> int:
+    """Write robot k's route followed by the ``given`` robots' routes into ``tour``, every site
+    once; return its length."""
+    seen = np.zeros(tour.shape[0], dtype=np.bool_)
+    n = 0
+    for r in range(given.shape[0] + 1):
+        j = k if r == 0 else given[r - 1]
+        for p in range(lens[j]):
+            site = routes[j, p]
+            if not seen[site]:
+                seen[site] = True
+                tour[n] = site
+                n += 1
+    return n
 
 
 @njit(cache=True)
@@ -581,6 +667,7 @@ def anneal(
         temperature = temperature_start * ratio ** (move / max(moves, 1))
         _copy_plan(routes, lens, assign, count, route_cost, trial)
         changed[:] = False
+        merged = -1
         draw = np.random.random() * weights[-1]
         if draw < weights[STRING]:
             n_removed = _ruin_strings(
@@ -592,10 +679,17 @@ def anneal(
                 mean_removed, task_site, trial_routes, trial_lens, trial_assign, trial_count,
                 changed, removed,
             )  # fmt: skip
-        else:
+        elif draw < weights[WHOLE_ROUTES]:
             n_removed = _ruin_routes(
                 task_site, trial_routes, trial_lens, trial_assign, trial_count, changed, removed
             )
+        else:
+            n_removed = 0
+            merged = _merge_routes(
+                cost, capable, trial_routes, trial_lens, trial_assign, trial_count, changed
+            )
+            if merged < 0:
+                continue
         for t in left_out:  # the tasks left out before this move are tried again
             removed[n_removed] = t
             n_removed += 1
@@ -607,8 +701,10 @@ def anneal(
             order, cost, task_site, capable, budget, minmax, blink, budget_weight,
             trial_routes, trial_lens, trial_assign, trial_count, trial_cost, changed,
         )  # fmt: skip
-        if two_opt:
+        if two_opt or merged >= 0:  # a joined tour is not worth pricing unpolished
             _polish_changed(cost, trial_routes, trial_lens, trial_cost, changed)
+        if merged >= 0 and trial_cost[merged] > budget[merged] + _TOLERANCE:
+            continue  # insertions never break a budget; neither do merges
         trial_key = _key(trial_cost, budget, trial_assign, penalty, minmax)
         trial_value = _value(trial_key, minmax, sum_weight, budget_weight)
         if trial_value < value - temperature * np.log(np.random.random()):
