@@ -4,6 +4,9 @@ infeasible budgets; both formulations (route columns, arcs with GSECs) and the e
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
+import signal
 import threading
 import time
 
@@ -15,6 +18,7 @@ from hypothesis import strategies as st
 from helpers import random_problem
 from uavmrta.errors import InfeasibleError
 from uavmrta.planning.checker import check_plan
+from uavmrta.planning.highs_process import HighsProcess, HighsProcessError
 from uavmrta.planning.plan import Plan
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import ProblemData
@@ -325,3 +329,155 @@ def test_an_infeasible_verdict_keeps_the_plan_in_hand(monkeypatch):
 class _Info:
     mip_node_count = 0
     mip_dual_bound = -np.inf
+
+
+# --- the arc model's MIP in a child process (uavmrta.planning.highs_process) ---
+
+
+def _spy_child(monkeypatch, before=None):
+    """Record the child solves; ``before(process)`` runs once the child is up, before each."""
+    calls = []
+    original = HighsProcess.solve
+
+    def solve(self, job, deadline=None, stop=None):
+        calls.append(job["num_col"])
+        if before is not None:
+            self.start()
+            before(self)
+        return original(self, job, deadline, stop)
+
+    monkeypatch.setattr(HighsProcess, "solve", solve)
+    return calls
+
+
+@pytest.mark.parametrize("objective", ["minsum", "minmax"])
+def test_the_arc_model_solves_in_a_child_process_with_a_time_limit(monkeypatch, objective):
+    problem = random_problem(3, sites=8, tasks=12, robots=3, objective=objective)
+    calls = _spy_child(monkeypatch)
+    options = {**COLD, "formulation": "arcs"}
+    result, report = solve(problem, solver="milp", time_limit=20.0, options=options)
+    assert calls and calls[0] == result.stats["columns"]  # the arc MIP ran in the child
+    _, exact = solve(problem, solver="brute-force")
+    assert report.ok
+    assert report.objective_value == pytest.approx(exact.objective_value, rel=1e-6)
+    stats = result.stats
+    assert stats["status"] == "optimal"
+    assert stats["gap"] <= 1e-6
+    assert stats["objective_bound"] == pytest.approx(exact.objective_value, rel=1e-6)
+    if objective == "minmax":  # the tie-break's second solve, in the child too
+        assert stats["minmax_tie_break"] == "optimal"
+        assert sum(report.route_costs) == pytest.approx(sum(exact.route_costs), rel=1e-6)
+    assert not multiprocessing.active_children()
+
+
+def test_without_limit_nor_stop_the_arc_model_solves_in_process(monkeypatch):
+    calls = _spy_child(monkeypatch)
+    problem = random_problem(3, sites=6, tasks=8, robots=2)
+    result, report = solve(problem, solver="milp", options={**COLD, "formulation": "arcs"})
+    assert report.ok and result.stats["status"] == "optimal"
+    assert not calls
+
+
+def test_a_stop_kills_the_child_within_its_mip(monkeypatch):
+    problem = random_problem(11, sites=31, tasks=60, robots=6, objective="minmax")
+    stop = threading.Event()
+    asked: list[float] = []
+
+    def stop_soon(process):
+        if not asked:
+            asked.append(time.perf_counter() + 0.5)
+            threading.Timer(0.5, stop.set).start()
+
+    start, _ = solve(problem, solver="ga-paper", options={"population": 20, "generations": 5})
+    calls = _spy_child(monkeypatch, stop_soon)
+    result, report = solve(
+        problem, solver="milp", time_limit=5.0, options={"start_plan": start.plan}, stop=stop
+    )
+    latency = time.perf_counter() - asked[0]
+    assert calls
+    assert latency < 0.3  # the child is killed, not waited for
+    assert result.stats["status"] == "interrupted"
+    assert report.ok
+    assert report.objective_value <= result.stats["start_objective"] + 1e-9
+    assert not multiprocessing.active_children()
+
+
+def test_a_child_that_does_not_return_is_killed_at_the_deadline(monkeypatch):
+    # a stopped (SIGSTOP) child neither reports nor returns: the deadline alone ends the solve
+    problem = random_problem(11, sites=31, tasks=60, robots=6)
+    start, _ = solve(problem, solver="ga-paper", options={"population": 20, "generations": 5})
+    calls = _spy_child(monkeypatch, lambda process: os.kill(process._process.pid, signal.SIGSTOP))
+    started = time.perf_counter()
+    result, report = solve(
+        problem, solver="milp", time_limit=1.5, options={"start_plan": start.plan}
+    )
+    assert time.perf_counter() - started < 1.5 * 1.05
+    assert calls
+    assert result.stats["status"] == "time limit"
+    assert report.ok
+    assert report.objective_value == pytest.approx(result.stats["start_objective"])  # the start
+    assert not multiprocessing.active_children()
+
+
+def _knapsack_job(n: int = 3) -> dict:
+    """A tiny MIP as `HighsProcess` takes it: max sum x subject to sum x <= 1.5, x binary."""
+    return {
+        "num_col": n,
+        "num_row": 1,
+        "col_cost": -np.ones(n),
+        "col_lower": np.zeros(n),
+        "col_upper": np.ones(n),
+        "row_lower": np.array([-np.inf]),
+        "row_upper": np.array([1.5]),
+        "a_start": np.arange(n + 1, dtype=np.int32),
+        "a_index": np.zeros(n, dtype=np.int32),
+        "a_value": np.ones(n),
+        "integrality": np.ones(n, dtype=np.int8),
+        "cuts": None,
+        "options": {"threads": 1},
+        "start": None,
+    }
+
+
+def test_the_child_solves_job_after_job():
+    with HighsProcess() as child:
+        first = child.solve(_knapsack_job(), deadline=time.perf_counter() + 10)
+        job = _knapsack_job()
+        # a cut x0 + x1 + x2 <= 0.5 leaves only zero
+        job["cuts"] = {
+            "lower": np.array([-np.inf]),
+            "upper": np.array([0.5]),
+            "start": np.array([0], dtype=np.int32),
+            "index": np.arange(3, dtype=np.int32),
+            "value": np.ones(3),
+        }
+        second = child.solve(job, stop=threading.Event())
+    assert first.status == "kOptimal" and first.objective_function_value == pytest.approx(-1)
+    assert second.status == "kOptimal" and second.objective_function_value == pytest.approx(0)
+    assert second.primal_solution_status == 2 and list(second.col_value) == [0, 0, 0]
+    assert not multiprocessing.active_children()
+
+
+def test_a_child_that_dies_gives_a_clear_error():
+    with HighsProcess() as child:
+        child.start()
+        os.kill(child._process.pid, signal.SIGKILL)
+        with pytest.raises(HighsProcessError, match=r"ended during a solve \(killed by signal 9"):
+            child.solve(_knapsack_job(), deadline=time.perf_counter() + 10)
+    assert not multiprocessing.active_children()
+
+
+def test_a_keyboard_interrupt_in_the_parent_leaves_no_child():
+    class Interrupting(threading.Event):
+        def is_set(self) -> bool:  # the second Ctrl-C, raised in the waiting thread
+            raise KeyboardInterrupt
+
+    child = HighsProcess()
+    try:
+        child.start()
+        os.kill(child._process.pid, signal.SIGSTOP)  # a MIP that would not return
+        with pytest.raises(KeyboardInterrupt):
+            child.solve(_knapsack_job(), stop=Interrupting())
+        assert not multiprocessing.active_children()  # solve itself killed the child
+    finally:
+        child.close()  # (a stopped child left behind would hang multiprocessing's exit)

@@ -77,6 +77,7 @@ class HighsProcess:
     def __init__(self) -> None:
         self._process: Any = None
         self._conn: Any = None
+        self._sender: _Sender | None = None
 
     def __enter__(self) -> HighsProcess:
         return self
@@ -100,15 +101,17 @@ class HighsProcess:
 
     def close(self) -> None:
         """Kill the child (if any) and reap it."""
-        process, conn = self._process, self._conn
-        self._process = self._conn = None
-        if conn is not None:
-            conn.close()
+        process, conn, sender = self._process, self._conn, self._sender
+        self._process = self._conn = self._sender = None
         if process is not None:
             if process.is_alive():
                 process.kill()
             process.join()
             process.close()
+        if sender is not None:  # its send fails once the child is dead
+            sender.join(5.0)
+        if conn is not None:
+            conn.close()
 
     def solve(
         self,
@@ -129,17 +132,21 @@ class HighsProcess:
         on its own or fails.
         """
         best = HighsResult("kNotset", 0, -np.inf, 0, np.inf, None)
-        if stop is not None and stop.is_set():  # no child spawned for nothing
-            best.status = "kInterrupt"
-            return best
-        if deadline is not None and time.perf_counter() >= deadline:
-            best.status = "kTimeLimit"
-            return best
-        self.start()
-        conn = self._conn
         try:
-            conn.send(("solve", {**job, "deadline": deadline}))
+            if stop is not None and stop.is_set():  # no child spawned for nothing
+                best.status = "kInterrupt"
+                return best
+            if deadline is not None and time.perf_counter() >= deadline:
+                best.status = "kTimeLimit"
+                return best
+            self.start()
+            conn = self._conn
+            # sent from a thread: a child that does not read (stuck, stopped) would otherwise
+            # block the parent in send() past the deadline, the pipe's buffer full of the model
+            sender = self._sender = _Sender(conn, ("solve", {**job, "deadline": deadline}))
             while True:
+                if sender.failed:  # BrokenPipeError or the like: the child is gone
+                    raise self._died()
                 stopped = stop is not None and stop.is_set()
                 if stopped or (deadline is not None and time.perf_counter() >= deadline):
                     self.close()
@@ -155,7 +162,7 @@ class HighsProcess:
                     continue
                 try:
                     kind, *payload = conn.recv()
-                except EOFError:
+                except (EOFError, OSError):  # ConnectionResetError included
                     raise self._died() from None
                 if kind == "incumbent":
                     value, objective, bound, nodes = payload
@@ -176,17 +183,39 @@ class HighsProcess:
             raise
 
     def _died(self) -> HighsProcessError:
+        if self._process is None:
+            return HighsProcessError("HiGHS's child process ended during a solve")
         process = self._process
         process.join(1.0)
         code = process.exitcode
         self.close()
-        how = (
-            f"killed by signal {-code}"
-            + (" (the system may be out of memory)" if code == -9 else "")
-            if code is not None and code < 0
-            else f"exit code {code}"
-        )
+        if code is None:
+            how = "it closed its pipe"
+        elif code < 0:
+            how = f"killed by signal {-code}" + (
+                ", perhaps for want of memory" if code == -9 else ""
+            )
+        else:
+            how = f"exit code {code}"
+
         return HighsProcessError(f"HiGHS's child process ended during a solve ({how})")
+
+
+class _Sender(threading.Thread):
+    """Sends one message on a connection, in the background; ``failed`` once that failed."""
+
+    def __init__(self, conn: Any, message: object) -> None:
+        super().__init__(name="highs-job", daemon=True)
+        self.conn, self.message, self.failed = conn, message, False
+        self.start()
+
+    def run(self) -> None:
+        try:
+            self.conn.send(self.message)
+        except OSError:  # BrokenPipeError included: the child is gone
+            self.failed = True
+        finally:
+            self.message = None
 
 
 @contextlib.contextmanager

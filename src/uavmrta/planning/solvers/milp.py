@@ -76,12 +76,21 @@ defines it: |objective - bound| / |objective|); both None when there is no finit
 
 The time limit covers everything (warm start, model building, every round, the second solve):
 HiGHS gets the time left minus a margin for its own overshoot and the work after it (2% of the
-limit, and up to `_ARC_MARGIN_S` more for the arc model, whose presolve HiGHS does not
-interrupt, and for route models over `_ROUTE_SMALL_COLUMNS` columns; none once the warm start
-has used up the time), and the interrupt callbacks also check the deadline. A ``stop`` event
-set during the solve interrupts HiGHS through the same callbacks (checked between simplex
-iterations and MIP nodes) and returns the best plan so far; before any plan exists,
-`KeyboardInterrupt`.
+limit, and up to `_ROUTE_MARGIN_S` more for route models over `_ROUTE_SMALL_COLUMNS` columns;
+none once the warm start has used up the time), and the interrupt callbacks also check the
+deadline. A ``stop`` event set during the solve interrupts HiGHS through the same callbacks
+(checked between simplex iterations and MIP nodes) and returns the best plan so far; before
+any plan exists, `KeyboardInterrupt`.
+
+The arc model's MIP, given a time limit or a ``stop`` event, runs instead in a child process
+(`uavmrta.planning.highs_process`) that is killed at the deadline or once ``stop`` is set: HiGHS
+1.16's MIP root calls neither the interrupt callbacks nor checks its own time limit for long
+stretches, and overran a 5 s limit by 11% on 50 sites (10 s by 69% on 100). The child streams
+every incumbent HiGHS finds and its dual bound, so a killed run gives what an interrupted one
+would; the margin is then `_CHILD_MARGIN_S`, for the work after the kill. The child is spawned
+when the solve starts, its start-up (some 0.2 s) alongside the warm start. Only `_Solver._run`
+knows where HiGHS runs; the LP rounds of the root separation stay in this process (the simplex
+calls its interrupt callback), as do the route model and solves without a limit.
 """
 
 from __future__ import annotations
@@ -115,11 +124,16 @@ _MARGIN_SHARE = 0.02
 """Share of a time limit kept back from HiGHS: its own overshoot of ``time_limit`` and the work
 after it (reading the solution, checking the plan) must fit in the 5% the limit allows."""
 _MARGIN_MIN_S = 0.005
-_ARC_MARGIN_S = 0.25
-"""More margin for the arc model and the larger route models: HiGHS overran its own time limit
-by up to 0.1 s on 20 sites and 0.3 s on 50 (its presolve, repeated at each restart, and its
-first heuristics do not stop at the limit nor call the interrupt callback), and by 0.1 s on a
-route model of 13 000 columns (11 sites, 8 robots). At most a quarter of the time left."""
+_ROUTE_MARGIN_S = 0.25
+"""More margin for the larger route models, whose HiGHS runs in this process: HiGHS overran its
+own time limit by 0.1 s on a route model of 13 000 columns (11 sites, 8 robots), its presolve
+and first heuristics not stopping at the limit nor calling the interrupt callback (on the arc
+model, before it ran in a child process: 0.1 s on 20 sites, 0.3 s on 50 and more). At most a
+quarter of the time left."""
+_CHILD_MARGIN_S = 0.05
+"""More margin for the arc model, whose MIP runs in a child process killed at the deadline: the
+work after the kill (reaping it, repairing the last incumbent's subtours, the statistics) took
+0.01 to 0.03 s on 100 sites. At most a quarter of the time left."""
 _ROUTE_SMALL_COLUMNS = 8000
 """Route models up to this size (paper-size: some 4000) stop within the 2% margin."""
 ROUTE_MAX_COLUMNS = 2**14
@@ -1320,9 +1334,16 @@ def _solve_milp(
     if start is not None:
         start_objective = _key(problem, start)[0]
     seed = int(rng.integers(0, 2**31 - 1))
-    if deadline is not None and (formulation == "arcs" or model.num_cols > _ROUTE_SMALL_COLUMNS):
+    margin = (
+        _CHILD_MARGIN_S
+        if child is not None
+        else _ROUTE_MARGIN_S
+        if model.num_cols > _ROUTE_SMALL_COLUMNS
+        else 0.0
+    )
+    if deadline is not None and margin:
         # (no margin once the warm start has overrun the deadline: it would move it later)
-        deadline -= max(0.0, min(_ARC_MARGIN_S, 0.25 * (deadline - time.perf_counter())))
+        deadline -= max(0.0, min(margin, 0.25 * (deadline - time.perf_counter())))
     solver = _Solver(highspy, problem, model, lp, params, seed, deadline, stop, child, arrays)
     now = time.perf_counter()
     root_bound = solver.root_cuts(
