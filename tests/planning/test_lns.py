@@ -152,7 +152,7 @@ def test_the_search_starts_from_a_plan_built_from_empty_routes_when_it_is_better
 
 @pytest.mark.parametrize(
     "bad",
-    [{"start_temperature": 0.0}, {"end_temperature": 2.0}, {"string_weight": -1.0},
+    [{"start_temperature": 0.0}, {"end_temperature": 5.0}, {"string_weight": -1.0},
      {"blink": 1.0}, {"mean_removed": 0.0}],
 )  # fmt: skip
 def test_bad_search_parameters_are_refused_with_their_names(bad):

@@ -48,7 +48,7 @@ class LNSParams:
     merge_weight: float = 0.02
     """How often a move ruins strings of sites, random tasks, or every task of one to three
     robots, or gives every task of one or two robots to another one (relative weights)."""
-    start_temperature: float = 1.0
+    start_temperature: float = 3.0
     end_temperature: float = 0.01
     """Annealing temperatures, as shares of the starting plan's mean leg cost."""
     sum_weight: float = 0.01
