@@ -181,7 +181,7 @@ def test_a_solver_that_cannot_stop_still_exits_130_and_says_so(monkeypatch, caps
     out_file = tmp_path / "p.json"
     code, out, _ = run(monkeypatch, capsys, "plan", "--solver", "ga-paper", "--out", str(out_file))
     assert code == 130 and out_file.exists()
-    assert "cannot stop early" in out
+    assert "cannot stop early: this is its finished plan" in out
 
 
 def test_an_interrupted_plan_over_a_budget_exits_130_not_3(monkeypatch, capsys, tmp_path):

@@ -209,8 +209,11 @@ def plan(
                 f"interrupted after {result.run_time_s:.1f} s: "
                 "this is the best plan found so far, not the search's end"
             )
-        else:  # a solver that cannot stop early ran to its end
-            note = f"interrupted, but {solver} cannot stop early: this is its finished plan"
+        else:  # Ctrl-C once the search had ended (checking its plan), or a deaf solver
+            note = (
+                f"interrupted, but {solver} had finished its search or cannot stop early: "
+                "this is its finished plan"
+            )
         (err if as_json else out).print(note)
         sys.exit(EXIT_INTERRUPTED)
 
