@@ -13,6 +13,9 @@ reach the best vehicle-routing results, adapted to this problem's tasks and per-
   out at a price and tried again by later moves), skipping each candidate position but the first
   with a small "blink" probability so that equal-looking plans are not always rebuilt the same
   way;
+* or, instead of a ruin, a merge: every task of one or two robots goes to one other robot that
+  can do them all (`_merge_routes`), which a ruin's reinsertion, pricing site by site, never
+  chooses when specialists are cheaper per task;
 * 2-opt, then or-opt, run on the routes the move changed;
 * a trial plan is kept when ``f(trial) < f(current) - T ln U`` (simulated annealing), T falling
   geometrically over the run; the best plan seen is kept aside.
@@ -308,8 +311,8 @@ def _merge_routes(
     The other robot's route (empty if it was idle) is followed by the given routes, a site
     they share kept once; the robot chosen is the one for which that joined tour is cheapest,
     and the polish that follows the move reorders it. Ruin and recreate cannot make this move:
-    with specialists' routes emptied, reinsertion prices one task at a time and gives each to
-    the cheapest specialist again, never to the idle robot carrying both their sensors, whose
+    with specialists' routes emptied, reinsertion gives each site back to the robot cheapest per
+    task there, a specialist again, never to the idle robot carrying both their sensors, whose
     single tour saves a whole route (15% of the plan on one 100-site case of the quality suite).
     With one robot's route given to an idle one, the move also swaps a route onto a robot with
     a lower cost factor. Returns the robot that took the tasks, -1 when none can.
