@@ -141,6 +141,21 @@ def test_a_stop_request_returns_the_best_plan_so_far():
     assert check_plan(problem, result.plan).ok
 
 
+def test_a_stop_during_the_warm_start_returns_its_plan_without_building_the_model():
+    problem = random_problem(5, sites=30, tasks=60, robots=6)
+    stop = threading.Event()
+    timer = threading.Timer(0.3, stop.set)
+    timer.start()
+    result = solve_milp(
+        problem, rng=np.random.default_rng(0), time_limit=30.0, options={}, stop=stop
+    )  # the warm start, ga-lns, has 10% of the limit: 3 s
+    assert result.stats["status"] == "interrupted" and result.interrupted
+    assert result.stats["highs_status"] == "not run" and result.stats["columns"] is None
+    assert result.stats["objective_bound"] is None and result.stats["gap"] is None
+    report = check_plan(problem, result.plan)
+    assert report.ok and report.objective_value == pytest.approx(result.stats["objective"])
+
+
 def test_a_stop_before_any_plan_raises_keyboard_interrupt():
     stop = threading.Event()
     stop.set()

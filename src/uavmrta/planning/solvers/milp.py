@@ -1265,6 +1265,36 @@ def _hlp(
     return lp, arrays
 
 
+def _stopped_before_the_model(
+    problem: ProblemData, params: MILPParams, start: Plan, started: float, formulation: str
+) -> SolveResult:
+    """Return the warm start's (checked) plan as an interrupted MILP result: no model, no
+    bound."""
+    objective = _key(problem, start)[0]
+    return SolveResult(
+        plan=start,
+        solver="milp",
+        params=asdict(params),
+        run_time_s=time.perf_counter() - started,
+        stats={
+            "status": "interrupted",
+            "highs_status": "not run",
+            "objective": objective,
+            "objective_bound": None,
+            "gap": None,
+            "start_objective": objective,
+            "nodes": 0,
+            "rounds": 0,
+            "subtour_cuts": 0,
+            "columns": None,
+            "rows": None,
+            "minmax_tie_break": "skipped" if problem.objective == "minmax" else "none",
+            "formulation": formulation,
+            "interrupted": True,
+        },
+    )
+
+
 def solve_milp(
     problem: ProblemData,
     *,
@@ -1322,6 +1352,10 @@ def _solve_milp(
         deadline = started + time_limit - max(_MARGIN_MIN_S, _MARGIN_SHARE * time_limit)
     highspy = _import_highspy()
     start = _warm_start_plan(problem, params, options, rng, time_limit, stop)
+    if start is not None and stop is not None and stop.is_set():
+        # stopped during the warm start: building the model (0.3-0.6 s on 100 sites, where the
+        # stop latency was 0.6-0.9 s) would only delay the plan it already has
+        return _stopped_before_the_model(problem, params, start, started, formulation)
     model: _Model | _RouteModel
     if formulation == "routes":
         model, rows = _route_layout(problem)
