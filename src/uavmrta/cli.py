@@ -24,12 +24,13 @@ from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from uavmrta.errors import InfeasibleError, InputError, PlanError
+from uavmrta.errors import InfeasibleError, InputError, PlanError, SolverError
 
 out = Console(highlight=False, soft_wrap=True)
 err = Console(stderr=True, highlight=False)
 
 EXIT_VIOLATIONS, EXIT_BAD_INPUT, EXIT_INFEASIBLE = 1, 2, 3
+EXIT_FAILED = 1  # a solver failed (its process died) before it had a plan
 EXIT_INTERRUPTED = 130
 """128 + SIGINT, the shell's status for a command ended by Ctrl-C."""
 
@@ -52,6 +53,9 @@ def main() -> None:
     except InfeasibleError as exc:
         err.print(f"[red]infeasible:[/red] {escape(str(exc))}", soft_wrap=True)
         sys.exit(EXIT_INFEASIBLE)
+    except SolverError as exc:
+        err.print(f"[red]error:[/red] {escape(str(exc))}", soft_wrap=True)
+        sys.exit(EXIT_FAILED)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

@@ -50,6 +50,11 @@ class InfeasibleError(RuntimeError):
         super().__init__(message)
 
 
+class SolverError(RuntimeError):
+    """A solver failed for a reason outside the problem (the process it ran in died) before it
+    had any plan; the CLI reports it in one line, exit status 1."""
+
+
 class MissingExtraError(ImportError, ValueError):
     """A solver needs a package that is not installed; the message says what to install.
 

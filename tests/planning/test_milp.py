@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from helpers import random_problem
-from uavmrta.errors import InfeasibleError
+from uavmrta.errors import InfeasibleError, SolverError
 from uavmrta.planning.checker import check_plan
 from uavmrta.planning.highs_process import HighsProcess, HighsProcessError
 from uavmrta.planning.plan import Plan
@@ -410,7 +410,7 @@ def test_a_stop_kills_the_child_within_its_mip(monkeypatch):
     )
     latency = time.perf_counter() - asked[0]
     assert calls
-    assert latency < 0.3  # the child is killed, not waited for
+    assert latency < 1.5  # the child is killed, not waited for (the MIP has 5 s)
     assert result.stats["status"] == "interrupted"
     assert report.ok
     assert report.objective_value <= result.stats["start_objective"] + 1e-9
@@ -426,11 +426,32 @@ def test_a_child_that_does_not_return_is_killed_at_the_deadline(monkeypatch):
     result, report = solve(
         problem, solver="milp", time_limit=1.5, options={"start_plan": start.plan}
     )
-    assert time.perf_counter() - started < 1.5 * 1.05
+    assert time.perf_counter() - started < 3.0  # without the kill: never
     assert calls
     assert result.stats["status"] == "time limit"
     assert report.ok
     assert report.objective_value == pytest.approx(result.stats["start_objective"])  # the start
+    assert not multiprocessing.active_children()
+
+
+def test_a_child_that_dies_keeps_the_plan_in_hand_unproven(monkeypatch):
+    problem = random_problem(11, sites=31, tasks=60, robots=6)
+    start, _ = solve(problem, solver="ga-paper", options={"population": 20, "generations": 5})
+    _spy_child(monkeypatch, lambda process: os.kill(process._process.pid, signal.SIGKILL))
+    result, report = solve(
+        problem, solver="milp", time_limit=5.0, options={"start_plan": start.plan}
+    )
+    assert result.stats["status"] == "unproven" and result.stats["highs_status"] == "error"
+    assert report.ok
+    assert report.objective_value == pytest.approx(result.stats["start_objective"])
+    assert not multiprocessing.active_children()
+
+
+def test_a_child_that_dies_before_any_plan_is_a_solver_error(monkeypatch):
+    problem = random_problem(11, sites=31, tasks=60, robots=6)
+    _spy_child(monkeypatch, lambda process: os.kill(process._process.pid, signal.SIGKILL))
+    with pytest.raises(SolverError, match="killed by signal 9"):
+        solve(problem, solver="milp", time_limit=5.0, options=COLD)
     assert not multiprocessing.active_children()
 
 

@@ -42,13 +42,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from uavmrta.errors import SolverError
+
 _BOUND_EVERY_S = 0.2
 """Least interval between two dual-bound reports of the child."""
 _POLL_S = 0.01
 """The parent's wait on the pipe between two checks of ``stop`` and the deadline."""
 
 
-class HighsProcessError(RuntimeError):
+_MAIN_SPEC_LOCK = threading.Lock()
+
+
+class HighsProcessError(SolverError):
     """The child process died (a crash, or the system killed it: out of memory) or failed."""
 
 
@@ -149,6 +154,12 @@ class HighsProcess:
                     raise self._died()
                 stopped = stop is not None and stop.is_set()
                 if stopped or (deadline is not None and time.perf_counter() >= deadline):
+                    # what the child sent before the kill (its last incumbent, or its end)
+                    # counts: read what is waiting first
+                    while conn.poll(0):
+                        done = self._take(conn, best)
+                        if done is not None:
+                            return done
                     self.close()
                     best.status = "kInterrupt" if stopped else "kTimeLimit"
                     best.killed = True
@@ -160,27 +171,35 @@ class HighsProcess:
                     if not self._process.is_alive():
                         raise self._died()
                     continue
-                try:
-                    kind, *payload = conn.recv()
-                except (EOFError, OSError):  # ConnectionResetError included
-                    raise self._died() from None
-                if kind == "incumbent":
-                    value, objective, bound, nodes = payload
-                    best.col_value, best.objective_function_value = value, objective
-                    best.primal_solution_status = 2
-                    best.mip_dual_bound, best.mip_node_count = bound, nodes
-                elif kind == "bound":
-                    best.mip_dual_bound, best.mip_node_count = payload
-                elif kind == "done":
-                    status, info, value = payload
-                    return HighsResult(status, **info, col_value=value)
-                else:  # "error"
-                    self.close()
-                    raise HighsProcessError(f"HiGHS failed in its child process:\n{payload[0]}")
+                done = self._take(conn, best)
+                if done is not None:
+                    return done
         except BaseException:
             # KeyboardInterrupt (a second Ctrl-C) included: no child outlives the solve
             self.close()
             raise
+
+    def _take(self, conn: Any, best: HighsResult) -> HighsResult | None:
+        """Read one message of the child: fold an incumbent or a bound into ``best``; return
+        the final result when the child is done."""
+        try:
+            kind, *payload = conn.recv()
+        except (EOFError, OSError):  # ConnectionResetError included
+            raise self._died() from None
+        if kind == "incumbent":
+            value, objective, bound, nodes = payload
+            best.col_value, best.objective_function_value = value, objective
+            best.primal_solution_status = 2
+            best.mip_dual_bound, best.mip_node_count = bound, nodes
+        elif kind == "bound":
+            best.mip_dual_bound, best.mip_node_count = payload
+        elif kind == "done":
+            status, info, value = payload
+            return HighsResult(status, **info, col_value=value)
+        else:  # "error"
+            self.close()
+            raise HighsProcessError(f"HiGHS failed in its child process:\n{payload[0]}")
+        return None
 
     def _died(self) -> HighsProcessError:
         if self._process is None:
@@ -227,16 +246,17 @@ def _main_not_rerun() -> Iterator[None]:
     if main is None:
         yield
         return
-    missing = object()
-    saved = main.__dict__.get("__spec__", missing)
-    main.__spec__ = SimpleNamespace(name="__main__")  # type: ignore[assignment]
-    try:
-        yield
-    finally:
-        if saved is missing:
-            del main.__spec__
-        else:
-            main.__spec__ = saved
+    with _MAIN_SPEC_LOCK:  # two solves in threads must not restore each other's stand-in
+        missing = object()
+        saved = main.__dict__.get("__spec__", missing)
+        main.__spec__ = SimpleNamespace(name="__main__")  # type: ignore[assignment]
+        try:
+            yield
+        finally:
+            if saved is missing:
+                del main.__spec__
+            else:
+                main.__spec__ = saved
 
 
 def _child_main(conn: Any, parent_pid: int) -> None:

@@ -113,7 +113,7 @@ from scipy.sparse import coo_matrix
 
 from uavmrta.errors import InfeasibleError, MissingExtraError
 from uavmrta.planning.checker import check_plan
-from uavmrta.planning.highs_process import HighsProcess
+from uavmrta.planning.highs_process import HighsProcess, HighsProcessError
 from uavmrta.planning.plan import Plan, plan_key, tour_cost
 from uavmrta.planning.problem import ProblemData
 from uavmrta.planning.solvers.base import Progress, SolveResult
@@ -1000,7 +1000,15 @@ class _Solver:
             left = self._left()
             if left is not None and left <= 0:
                 return _Outcome(best, "time limit", bound, nodes, rounds, len(self.cuts.lower))
-            status, info, value = self._run(h, best, left)
+            try:
+                status, info, value = self._run(h, best, left)
+            except HighsProcessError as exc:
+                if best is None:
+                    raise
+                # the child died (out of memory, a crash): the plan in hand is still checked
+                # and valid, only unproven
+                log.warning("%s: keeping the best plan so far", exc)
+                return _Outcome(best, "error", bound, nodes, rounds, len(self.cuts.lower))
             rounds += 1
             nodes += int(info.mip_node_count)
             if status == kind.kInfeasible:
@@ -1352,9 +1360,13 @@ def _solve_milp(
         deadline = started + time_limit - max(_MARGIN_MIN_S, _MARGIN_SHARE * time_limit)
     highspy = _import_highspy()
     start = _warm_start_plan(problem, params, options, rng, time_limit, stop)
-    if start is not None and stop is not None and stop.is_set():
+    if stop is not None and stop.is_set():
         # stopped during the warm start: building the model (0.3-0.6 s on 100 sites, where the
-        # stop latency was 0.6-0.9 s) would only delay the plan it already has
+        # stop latency was 0.6-0.9 s) would only delay the answer
+        if start is None:
+            raise KeyboardInterrupt("the MILP was stopped before it found a plan")
+        if progress is not None:
+            progress(1.0, _key(problem, start)[0])
         return _stopped_before_the_model(problem, params, start, started, formulation)
     model: _Model | _RouteModel
     if formulation == "routes":
@@ -1440,7 +1452,7 @@ def _solve_milp(
         else "interrupted"
         if interrupted
         else "unproven"
-        if first.status == "infeasible"
+        if first.status in ("infeasible", "error")
         else "time limit"
     )
     return SolveResult(

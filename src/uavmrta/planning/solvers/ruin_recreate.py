@@ -706,8 +706,12 @@ def anneal(
         )  # fmt: skip
         if two_opt or merged >= 0:  # a joined tour is not worth pricing unpolished
             _polish_changed(cost, trial_routes, trial_lens, trial_cost, changed)
-        if merged >= 0 and trial_cost[merged] > budget[merged] + _TOLERANCE:
-            continue  # insertions never break a budget; neither do merges
+        if (
+            merged >= 0
+            and budget_weight == np.inf
+            and trial_cost[merged] > budget[merged] * (1 + _TOLERANCE)
+        ):
+            continue  # budgets hard (the default): insertions never break one, nor do merges
         trial_key = _key(trial_cost, budget, trial_assign, penalty, minmax)
         trial_value = _value(trial_key, minmax, sum_weight, budget_weight)
         if trial_value < value - temperature * np.log(np.random.random()):
