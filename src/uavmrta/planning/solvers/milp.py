@@ -283,6 +283,32 @@ def _identical_groups(problem: ProblemData) -> list[list[int]]:
     return [g for g in groups if len(g) > 1]
 
 
+def _assignment_columns(
+    problem: ProblemData, col: int
+) -> tuple[dict[tuple[int, int], int], int | None, int]:
+    """Number the columns both formulations share from ``col`` on: y[t, k] for every task and
+    capable robot, then z (the longest route) under MinMax; return them and the next column."""
+    assign_col: dict[tuple[int, int], int] = {}
+    for t in range(problem.num_tasks):
+        for robot in np.flatnonzero(problem.capable[:, t]):
+            assign_col[(t, int(robot))] = col
+            col += 1
+    z_col = None
+    if problem.objective == "minmax":
+        z_col = col
+        col += 1
+    return assign_col, z_col, col
+
+
+def _each_task_once(
+    problem: ProblemData, assign_col: dict[tuple[int, int], int], rows: _Rows
+) -> None:
+    """Add the rows sum_k y[t, k] = 1: each task done exactly once, by a capable robot."""
+    for t in range(problem.num_tasks):
+        task_cols = [assign_col[(t, int(k))] for k in np.flatnonzero(problem.capable[:, t])]
+        rows.add(task_cols, 1.0, 1.0, 1.0)
+
+
 def _layout(problem: ProblemData, mtz: bool) -> tuple[_Model, _Rows]:
     """Return the columns and the rows of the model of ``problem``."""
     robots = problem.num_robots
@@ -316,15 +342,7 @@ def _layout(problem: ProblemData, mtz: bool) -> tuple[_Model, _Rows]:
         count = len(nodes[k]) if mtz else 0
         order_col.append(np.arange(col, col + count, dtype=np.int64))
         col += count
-    assign_col: dict[tuple[int, int], int] = {}
-    for t in range(problem.num_tasks):
-        for robot in np.flatnonzero(problem.capable[:, t]):
-            assign_col[(t, int(robot))] = col
-            col += 1
-    z_col = None
-    if problem.objective == "minmax":
-        z_col = col
-        col += 1
+    assign_col, z_col, col = _assignment_columns(problem, col)
     model = _Model(
         arcs,
         arc_col,
@@ -339,9 +357,7 @@ def _layout(problem: ProblemData, mtz: bool) -> tuple[_Model, _Rows]:
     )
 
     rows = _Rows()
-    for t in range(problem.num_tasks):  # each task exactly once
-        task_cols = [assign_col[(t, int(k))] for k in np.flatnonzero(problem.capable[:, t])]
-        rows.add(task_cols, 1.0, 1.0, 1.0)
+    _each_task_once(problem, assign_col, rows)
     for k in range(robots):
         pairs, cols = arcs[k], arc_col[k]
         n = len(nodes[k])
@@ -560,15 +576,7 @@ def _route_layout(problem: ProblemData) -> tuple[_RouteModel, _Rows]:
         route_col.append(cols)
         route_mask.append(masks)
         costs.append(tour[masks])
-    assign_col: dict[tuple[int, int], int] = {}
-    for t in range(problem.num_tasks):
-        for robot in np.flatnonzero(problem.capable[:, t]):
-            assign_col[(t, int(robot))] = col
-            col += 1
-    z_col = None
-    if problem.objective == "minmax":
-        z_col = col
-        col += 1
+    assign_col, z_col, col = _assignment_columns(problem, col)
     model = _RouteModel(
         nodes,
         dps,
@@ -582,9 +590,7 @@ def _route_layout(problem: ProblemData) -> tuple[_RouteModel, _Rows]:
         np.concatenate(route_col) if route_col else np.zeros(0, np.int64),
     )
     rows = _Rows()
-    for t in range(problem.num_tasks):  # each task exactly once
-        task_cols = [assign_col[(t, int(k))] for k in np.flatnonzero(problem.capable[:, t])]
-        rows.add(task_cols, 1.0, 1.0, 1.0)
+    _each_task_once(problem, assign_col, rows)
     for k in range(robots):
         cols, masks = route_col[k], route_mask[k]
         if not len(cols):
