@@ -25,9 +25,8 @@ from uavmrta.mission import example_path, load_mission
 from uavmrta.mission.load import build_mission
 from uavmrta.mission.model import Mission
 from uavmrta.mission.schema import MissionSpec
-from uavmrta.planning.mission_problem import problem_from_mission
-from uavmrta.planning.plan_file import plan_document
-from uavmrta.planning.planner import solve
+from uavmrta.planning.mission_plan import MissionPlan
+from uavmrta.planning.planner import plan_mission
 from uavmrta.sim.simulator import simulate_plan
 
 
@@ -89,11 +88,9 @@ def ring_mission(seed: int, robots: int = 20, size: int = 80) -> MissionSpec:
     )
 
 
-def minmax_plan(mission: Mission) -> dict[str, Any]:
-    """Return the MinMax plan file of a mission, seed 0, default solver."""
-    problem, costs = problem_from_mission(mission, objective="minmax")
-    result, report = solve(problem, seed=0)
-    return plan_document(problem, result, report, seed=0, mission=mission, costs=costs)
+def minmax_plan(mission: Mission) -> MissionPlan:
+    """Return the MinMax plan of a mission, seed 0, default solver."""
+    return plan_mission(mission, objective="minmax", seed=0)
 
 
 def machine() -> str:

@@ -23,11 +23,11 @@ import pytest
 from helpers import random_problem
 from helpers import run_cli as run
 from uavmrta.planning.interrupt import STOPPING, stop_on_interrupt
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.planning.plan import Plan
-from uavmrta.planning.plan_file import read_plan
 from uavmrta.planning.planner import solve
 from uavmrta.planning.solvers import SOLVERS, SolveResult
-from uavmrta.planning.verify import verify_plan_file
+from uavmrta.planning.verify import verify_plan
 
 
 def test_first_ctrl_c_sets_stop_second_raises_and_the_handler_is_restored():
@@ -90,10 +90,12 @@ def _instance(path, sites: int = 100) -> str:
 def _assert_valid_plan(plan_path, instance: str) -> dict:
     from uavmrta.planning.instance import load_instance
 
-    _, report, violations = verify_plan_file(
-        read_plan(plan_path), source=str(plan_path), instance=load_instance(instance)
+    verdict = verify_plan(
+        MissionPlan.load(plan_path, verify=False),
+        source=str(plan_path),
+        instance=load_instance(instance),
     )
-    assert not violations and report.ok
+    assert not verdict.violations and verdict.report.ok
     return json.loads(plan_path.read_text())
 
 

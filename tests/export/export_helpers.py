@@ -13,9 +13,7 @@ from typing import Any
 
 from uavmrta.export import ExportSource, load_export_source
 from uavmrta.mission import parse_mission
-from uavmrta.planning.mission_problem import problem_from_mission
-from uavmrta.planning.plan_file import plan_document, write_plan
-from uavmrta.planning.planner import solve
+from uavmrta.planning.planner import plan_mission
 
 GOLDEN = Path(__file__).parent / "golden"
 GOLDEN_PLAN = GOLDEN / "laugui-minmax.plan.json"
@@ -52,9 +50,7 @@ def laugui_source() -> ExportSource:
 def circles_plan(path: Path) -> Path:
     """Write a plan of a 12 x 10 mission with two circular obstacles; return its path."""
     mission = parse_mission(CIRCLES_MISSION, source="circles.yaml")
-    problem, costs = problem_from_mission(mission, objective="minmax")
-    result, report = solve(problem, seed=0)
-    write_plan(plan_document(problem, result, report, seed=0, mission=mission, costs=costs), path)
+    plan_mission(mission, objective="minmax", seed=0).save(path)
     return path
 
 

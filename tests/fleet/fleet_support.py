@@ -5,16 +5,14 @@ from __future__ import annotations
 
 import functools
 import socket
-from typing import Any
 
 import pytest
 
 from uavmrta.fleet.packet import TelemetryPacket
 from uavmrta.fleet.transport import DEFAULT_GROUP, multicast_problem
 from uavmrta.mission import example_path, load_mission
-from uavmrta.planning.mission_problem import problem_from_mission
-from uavmrta.planning.plan_file import plan_document
-from uavmrta.planning.planner import solve
+from uavmrta.planning.mission_plan import MissionPlan
+from uavmrta.planning.planner import plan_mission
 
 PACKET = TelemetryPacket(
     group="laugui-1234",
@@ -42,12 +40,9 @@ def free_udp_port() -> int:
 
 
 @functools.cache
-def minmax_plan_document() -> dict[str, Any]:
-    """Return the bundled mission's MinMax plan document (solved once per session)."""
-    mission = load_mission(example_path("laugui"))
-    problem, costs = problem_from_mission(mission, objective="minmax")
-    result, report = solve(problem, seed=0)
-    return plan_document(problem, result, report, seed=0, mission=mission, costs=costs)
+def minmax_plan() -> MissionPlan:
+    """Return the bundled mission's MinMax plan (solved once per session)."""
+    return plan_mission(load_mission(example_path("laugui")), objective="minmax", seed=0)
 
 
 @functools.cache

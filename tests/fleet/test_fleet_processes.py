@@ -18,10 +18,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-from fleet_support import PACKET, free_udp_port, minmax_plan_document, skip_without_multicast
+from fleet_support import PACKET, free_udp_port, minmax_plan, skip_without_multicast
 
 from uavmrta.fleet.runner import FleetConfig, run_fleet
 from uavmrta.fleet.transport import DEFAULT_GROUP
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.simulator import MISSION_COMPLETE, simulate_plan
 
 SPEED = 30.0
@@ -40,9 +41,9 @@ COST_TOLERANCE, TOTAL_TOLERANCE = 0.35, 0.15
 
 
 @pytest.fixture(scope="module")
-def plan() -> dict[str, Any]:
+def plan() -> MissionPlan:
     skip_without_multicast()
-    return minmax_plan_document()
+    return minmax_plan()
 
 
 class _Fuzzer(threading.Thread):
@@ -93,7 +94,7 @@ class _MavlinkSink(threading.Thread):
 
 @pytest.fixture(scope="module")
 def full_run(
-    plan: dict[str, Any], tmp_path_factory: pytest.TempPathFactory
+    plan: MissionPlan, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[tuple[dict[str, Any], Path, list[bytes], int]]:
     out = tmp_path_factory.mktemp("fleet")
     port, group_id = free_udp_port(), "test-full"
@@ -146,7 +147,7 @@ def test_garbage_on_the_mesh_is_counted_and_harmless(full_run: Any) -> None:
 
 
 def test_mavlink_stream_decodes_into_positions_and_battery(
-    full_run: Any, plan: dict[str, Any]
+    full_run: Any, plan: MissionPlan
 ) -> None:
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink.dialects.v20 import common as mavlink2
@@ -159,9 +160,9 @@ def test_mavlink_stream_decodes_into_positions_and_battery(
     for d in datagrams:
         for msg in parser.parse_buffer(d) or []:
             by_system.setdefault(msg.get_srcSystem(), []).append(msg)
-    index = {r["id"]: r["index"] for r in plan["robots"]}
+    index = {r.id: r.index for r in plan.robots}
     assert set(by_system) == {index[k] + 1 for k in summary["robots"]}
-    altitude = plan["mission"]["map"]["georef"].get("flight_altitude")
+    altitude = plan.to_document()["mission"]["map"]["georef"].get("flight_altitude")
     for robot in summary["robots"]:
         msgs = by_system[index[robot] + 1]
         kinds = {m.get_type() for m in msgs}
@@ -193,7 +194,7 @@ def test_mavlink_stream_decodes_into_positions_and_battery(
             assert max(heights) == pytest.approx(altitude, abs=3.0)
         final = [m for m in msgs if m.get_type() == "BATTERY_STATUS"][-1]
         assert final.battery_remaining < 100
-        stops = len(next(r for r in plan["robots"] if r["id"] == robot)["stops"])
+        stops = len(next(r for r in plan.robots if r.id == robot).stops)
         assert max(m.seq for m in msgs if m.get_type() == "MISSION_CURRENT") == stops
 
 
@@ -208,7 +209,7 @@ def _transit(out: Path, robot: str) -> tuple[float, float]:
 
 
 def test_batch_and_fleet_fly_the_same_costs(
-    full_run: Any, plan: dict[str, Any], tmp_path: Path
+    full_run: Any, plan: MissionPlan, tmp_path: Path
 ) -> None:
     summary, out, _, _ = full_run
     batch = simulate_plan(plan, seed=0)
@@ -229,7 +230,7 @@ def test_batch_and_fleet_fly_the_same_costs(
 
 
 def test_a_killed_uav_is_reported_lost_and_the_others_finish(
-    plan: dict[str, Any], tmp_path: Path
+    plan: MissionPlan, tmp_path: Path
 ) -> None:
     victim = "r3"
     summary = run_fleet(
@@ -248,7 +249,7 @@ def test_a_killed_uav_is_reported_lost_and_the_others_finish(
     assert summary["min_separation_m"] > COLLISION_M
 
 
-def test_ten_percent_loss_no_collision(plan: dict[str, Any], tmp_path: Path) -> None:
+def test_ten_percent_loss_no_collision(plan: MissionPlan, tmp_path: Path) -> None:
     summary = run_fleet(
         plan, FleetConfig(speed=SPEED, port=free_udp_port(), out_dir=str(tmp_path), loss=0.1)
     )
@@ -286,10 +287,10 @@ def _running(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
-def test_ctrl_c_stops_every_process(plan: dict[str, Any], tmp_path: Path) -> None:
+def test_ctrl_c_stops_every_process(plan: MissionPlan, tmp_path: Path) -> None:
     plan_path = tmp_path / "plan.json"
-    plan_path.write_text(json.dumps(plan))
-    code = "from uavmrta.fleet.cli import fleet; fleet()"
+    plan.save(plan_path)
+    code = "from uavmrta.cli.fleet import fleet; fleet()"
     args = [sys.executable, "-c", code, str(plan_path), "--speed", "5", "--no-supervise"]
     args += ["--port", str(free_udp_port()), "--out", str(tmp_path / "out")]
     proc = subprocess.Popen(args, start_new_session=True, stderr=subprocess.PIPE, text=True)
@@ -314,7 +315,7 @@ def test_ctrl_c_stops_every_process(plan: dict[str, Any], tmp_path: Path) -> Non
     assert {r["status"] for r in summary["robots"].values()} == {"interrupted"}
 
 
-def test_two_runners_fly_one_fleet_each_its_share(plan: dict[str, Any], tmp_path: Path) -> None:
+def test_two_runners_fly_one_fleet_each_its_share(plan: MissionPlan, tmp_path: Path) -> None:
     # As two hosts would: disjoint robots, one fleet id, one start time on the wall clock.
     port, group_id = free_udp_port(), "test-split"
     start_at = time.time() + 15.0  # time for both runners to spawn and compile
@@ -343,13 +344,13 @@ def test_two_runners_fly_one_fleet_each_its_share(plan: dict[str, Any], tmp_path
             assert r["status"] == MISSION_COMPLETE
             # each UAV heard all three others, the other host's included
             assert r["neighbours_heard"] == sorted(set(plan_robots(plan)) - {robot})
-    assert sum(s["tasks_performed"] for s in summaries.values()) == len(plan["tasks"])
+    assert sum(s["tasks_performed"] for s in summaries.values()) == len(plan.tasks)
 
 
-def plan_robots(plan: dict[str, Any]) -> list[str]:
-    return [r["id"] for r in plan["robots"] if r["sites"]]
+def plan_robots(plan: MissionPlan) -> list[str]:
+    return [r.id for r in plan.robots if r.sites]
 
 
-def test_a_robot_that_flies_no_route_is_refused(plan: dict[str, Any], tmp_path: Path) -> None:
+def test_a_robot_that_flies_no_route_is_refused(plan: MissionPlan, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="r9 fly no route"):
         run_fleet(plan, FleetConfig(robots=("r9",), out_dir=str(tmp_path)))

@@ -11,26 +11,27 @@ from typing import Any
 
 import numpy as np
 import pytest
-from fleet_support import minmax_plan_document
+from fleet_support import minmax_plan as solved_minmax_plan
 
 from uavmrta.fleet.transport import LocalBus
 from uavmrta.fleet.vehicle import Vehicle, VehicleConfig
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.simulator import MISSION_COMPLETE, simulate_plan
 
 
 @pytest.fixture(scope="module")
-def minmax_plan() -> dict[str, Any]:
-    return minmax_plan_document()
+def minmax_plan() -> MissionPlan:
+    return solved_minmax_plan()
 
 
 @pytest.fixture(scope="module")
-def lockstep(minmax_plan: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> Any:
+def lockstep(minmax_plan: MissionPlan, tmp_path_factory: pytest.TempPathFactory) -> Any:
     out = tmp_path_factory.mktemp("lockstep")
     bus = LocalBus()
-    ids = [r["id"] for r in minmax_plan["robots"] if r.get("stops")]
+    ids = [r.id for r in minmax_plan.flying_robots]
     vehicles = [
         Vehicle(
-            VehicleConfig(document=minmax_plan, robot_id=k, group_id="g", out_dir=str(out)),
+            VehicleConfig(plan=minmax_plan, robot_id=k, group_id="g", out_dir=str(out)),
             bus.endpoint(),
         )
         for k in ids
@@ -71,7 +72,7 @@ def test_one_site_at_a_time_across_vehicles(lockstep: Any) -> None:
 
 
 def test_lockstep_costs_match_the_batch_simulator(
-    lockstep: Any, minmax_plan: dict[str, Any]
+    lockstep: Any, minmax_plan: MissionPlan
 ) -> None:
     batch = simulate_plan(minmax_plan, seed=0).summary["robots"]
     robots, _, _ = lockstep

@@ -10,8 +10,8 @@ from uavmrta.errors import MissionError
 from uavmrta.mission.load import build_mission
 from uavmrta.mission.schema import MissionSpec
 from uavmrta.planning.checker import check_cell_paths
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.planning.mission_problem import problem_from_mission
-from uavmrta.planning.plan_file import plan_document
 from uavmrta.planning.planner import solve
 
 
@@ -80,5 +80,5 @@ def test_random_missions_give_plans_that_pass_both_checkers(
         problem, seed=seed, options={"population": 20, "generations": 10, "iterations": 30}
     )
     assert report.ok
-    document = plan_document(problem, result, report, seed=seed, mission=mission, costs=costs)
-    assert check_cell_paths(mission, document) == ()
+    plan = MissionPlan.from_solution(problem, result, report, seed=seed, mission=mission, costs=costs)
+    assert check_cell_paths(mission, plan) == ()

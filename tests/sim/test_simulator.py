@@ -7,15 +7,13 @@ import itertools
 import json
 from dataclasses import fields
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
 
 from uavmrta.mission import Mission
-from uavmrta.planning.mission_problem import problem_from_mission
-from uavmrta.planning.plan_file import plan_document
-from uavmrta.planning.planner import solve
+from uavmrta.planning.mission_plan import MissionPlan
+from uavmrta.planning.planner import plan_mission
 from uavmrta.sim.dynamics import GpsNoiseParams
 from uavmrta.sim.simulator import (
     MISSION_COMPLETE,
@@ -33,54 +31,47 @@ MIN_SEPARATION_M = 5.0
 
 
 @pytest.fixture(scope="module")
-def plan(laugui: Mission) -> dict[str, Any]:
-    problem, costs = problem_from_mission(laugui, objective="minmax")
-    result, report = solve(problem, seed=0)
-    return plan_document(problem, result, report, seed=0, mission=laugui, costs=costs)
+def plan(laugui: Mission) -> MissionPlan:
+    return plan_mission(laugui, objective="minmax", seed=0)
 
 
 @pytest.fixture(scope="module")
-def noisy(plan: dict[str, Any]) -> SimulationResult:
+def noisy(plan: MissionPlan) -> SimulationResult:
     return simulate_plan(plan, seed=0, dt=0.02)
 
 
 @pytest.fixture(scope="module")
-def exact_gps(plan: dict[str, Any]) -> SimulationResult:
+def exact_gps(plan: MissionPlan) -> SimulationResult:
     return simulate_plan(plan, seed=0, params=SimulationParams(gps=GpsNoiseParams.perfect()))
 
 
-def _planned_tasks(plan: dict[str, Any]) -> set[tuple[str, str, str]]:
-    return {
-        (r["id"], stop["site_id"], q)
-        for r in plan["robots"]
-        for stop in r["stops"]
-        for q in stop["measurements"]
-    }
+def _planned_tasks(plan: MissionPlan) -> set[tuple[str, str, str]]:
+    return {(r.id, stop.site_id, q) for r in plan.robots for stop in r.stops for q in stop.measurements}
 
 
 @pytest.mark.parametrize("run", ["noisy", "exact_gps"])
 def test_every_planned_task_is_performed(
-    plan: dict[str, Any], run: str, request: pytest.FixtureRequest
+    plan: MissionPlan, run: str, request: pytest.FixtureRequest
 ) -> None:
     result: SimulationResult = request.getfixturevalue(run)
     done = {(e.robot, e.site, e.measurement) for e in result.inspections}
     assert done == _planned_tasks(plan)
     assert (
-        result.summary["tasks_performed"] == result.summary["tasks_planned"] == len(plan["tasks"])
+        result.summary["tasks_performed"] == result.summary["tasks_planned"] == len(plan.tasks)
     )
     assert {r["status"] for r in result.summary["robots"].values()} == {MISSION_COMPLETE}
     # One transit row per plan leg, carrying the plan's cost; one take-off and one landing each.
     transit = [leg for leg in result.legs if leg.kind == "transit"]
-    assert len(transit) == sum(len(r["legs"]) for r in plan["robots"])
-    flying = [r["id"] for r in plan["robots"] if r["legs"]]
+    assert len(transit) == sum(len(r.legs) for r in plan.robots)
+    flying = [r.id for r in plan.robots if r.legs]
     for kind in ("takeoff", "landing"):
         rows = [leg for leg in result.legs if leg.kind == kind]
         assert sorted(leg.robot for leg in rows) == sorted(flying)
         assert all(leg.planned_cost == 0 and leg.flight_time_s > 0 for leg in rows)
-    for r in plan["robots"]:
-        flown = sum(leg.planned_cost for leg in result.legs if leg.robot == r["id"])
-        assert flown == pytest.approx(r["route_cost"])
-        assert result.summary["robots"][r["id"]]["planned_cost"] == pytest.approx(r["route_cost"])
+    for r in plan.robots:
+        flown = sum(leg.planned_cost for leg in result.legs if leg.robot == r.id)
+        assert flown == pytest.approx(r.route_cost)
+        assert result.summary["robots"][r.id]["planned_cost"] == pytest.approx(r.route_cost)
 
 
 def test_no_uav_enters_an_obstacle_cell(exact_gps: SimulationResult, laugui: Mission) -> None:
@@ -105,7 +96,7 @@ def test_energy_never_decreases(run: str, request: pytest.FixtureRequest) -> Non
         assert series.energy_wh[-1] > 0.0
 
 
-def test_same_seed_same_result(plan: dict[str, Any], noisy: SimulationResult) -> None:
+def test_same_seed_same_result(plan: MissionPlan, noisy: SimulationResult) -> None:
     again = simulate_plan(plan, seed=0, dt=0.02)
     assert again.summary == noisy.summary
     assert again.inspections == noisy.inspections
@@ -125,7 +116,7 @@ def test_min_separation_holds(run: str, request: pytest.FixtureRequest) -> None:
     assert result.summary["min_separation_m"] >= MIN_SEPARATION_M
 
 
-def test_timeout_and_status_words(plan: dict[str, Any]) -> None:
+def test_timeout_and_status_words(plan: MissionPlan) -> None:
     short = simulate_plan(plan, seed=0, max_time_s=5.0)
     assert {r["status"] for r in short.summary["robots"].values()} == {"timeout"}
     assert short.summary["simulated_time_s"] == pytest.approx(5.0)
@@ -183,11 +174,7 @@ def shared_site_flight() -> SimulationResult:
         ["{id: d, cell: [3, 3], depot: true}", "{id: s, cell: [6, 6], measurements: [m1, m2]}"],
         ["{id: ra, sensors: [m1]}", "{id: rb, sensors: [m2]}"],
     )
-    problem, costs = problem_from_mission(mission, objective="minmax")
-    result, report = solve(problem, seed=0)
-    return simulate_plan(
-        plan_document(problem, result, report, seed=0, mission=mission, costs=costs)
-    )
+    return simulate_plan(plan_mission(mission, objective="minmax", seed=0))
 
 
 def test_two_uavs_never_inspect_one_site_at_once(shared_site_flight: SimulationResult) -> None:

@@ -9,6 +9,7 @@ import json
 import shutil
 from pathlib import Path
 
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.simulator import simulate_plan, write_outputs
 
 GOLDEN_PLAN = Path(__file__).parents[1] / "export" / "golden" / "laugui-minmax.plan.json"
@@ -19,15 +20,14 @@ CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-back
 
 def replay_folder(folder: Path) -> Path:
     """Fly the golden MinMax plan into ``folder`` (its outputs and a copy of the plan)."""
-    document = json.loads(GOLDEN_PLAN.read_text())
-    write_outputs(simulate_plan(document, seed=0), folder)
+    write_outputs(simulate_plan(golden_plan(), seed=0), folder)
     shutil.copy(GOLDEN_PLAN, folder / "plan.json")
     return folder
 
 
-def golden_plan() -> dict:
-    """Return the golden MinMax plan document of the bundled example."""
-    return json.loads(GOLDEN_PLAN.read_text())
+def golden_plan() -> MissionPlan:
+    """Return the golden MinMax plan of the bundled example."""
+    return MissionPlan.load(GOLDEN_PLAN)
 
 
 def telemetry(
@@ -48,7 +48,7 @@ def telemetry(
     from uavmrta.fleet.packet import TelemetryPacket
     from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic
 
-    georef = golden_plan()["mission"]["map"]["georef"]
+    georef = json.loads(GOLDEN_PLAN.read_text())["mission"]["map"]["georef"]
     origin = GeoOrigin(georef["latitude"], georef["longitude"], georef.get("altitude", 0.0))
     lat, lon, alt = (float(x) for x in enu_to_geodetic(east, north, 30.0, origin))
     return TelemetryPacket(

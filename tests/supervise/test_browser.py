@@ -12,16 +12,17 @@ import json
 import pytest
 from supervise_helpers import CHROMIUM, CHROMIUM_FLAGS, replay_folder
 
-from uavmrta.supervise import find_plan, load_plan_mission, replay_document, scene_document
+from uavmrta.planning.mission_plan import MissionPlan
+from uavmrta.supervise import find_plan, replay_document, scene_document
 from uavmrta.supervise.server import SupervisionServer
 
 
 @pytest.fixture(scope="module")
 def page_url(tmp_path_factory):
     folder = replay_folder(tmp_path_factory.mktemp("replay"))
-    plan, mission = load_plan_mission(find_plan(folder))
+    plan = MissionPlan.load(find_plan(folder))
     # a circular obstacle too, so that the page draws one (the bundled example has none)
-    scene = scene_document(plan, mission)
+    scene = scene_document(plan)
     scene["obstacles"] = [{"east": 75.0, "north": 60.0, "radius": 6.0}]
     documents = {"scene": scene, "replay": replay_document(folder), "session": {"mode": "replay"}}
     server = SupervisionServer(documents, port=0)

@@ -48,7 +48,7 @@ def test_the_live_page_follows_a_flying_fleet(tmp_path):
     problem = multicast_problem(DEFAULT_GROUP, group_port)
     if problem is not None:
         pytest.skip(f"UDP multicast on 127.0.0.1 unavailable: {problem}")
-    plan = golden_plan()
+    plan = golden_plan().to_document()
     plan["mission"]["obstacles"] = [OBSTACLE]
     plan_path = tmp_path / "plan.json"
     plan_path.write_text(json.dumps(plan))

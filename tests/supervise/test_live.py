@@ -9,18 +9,18 @@ from typing import Any
 
 import numpy as np
 import pytest
-from supervise_helpers import GOLDEN_PLAN, golden_plan, telemetry
+from supervise_helpers import golden_plan, telemetry
 
 from uavmrta.fleet.transport import LocalBus
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.supervise.live import LiveState, LiveSupervisor
-from uavmrta.supervise.replay import load_plan_mission
 
 #: The golden plan's stops: r1 flies a7 (task 8), a5 (task 5), a8 (task 9).
 R1_STOPS = [("a7", (8,)), ("a5", (5,)), ("a8", (9,))]
 
 
 @pytest.fixture(scope="module")
-def plan() -> dict[str, Any]:
+def plan() -> MissionPlan:
     return golden_plan()
 
 
@@ -146,8 +146,7 @@ def read_events(response: Any, count: int) -> list[tuple[str, dict[str, Any]]]:
 def test_the_event_stream_pushes_the_fleet_as_json(plan):
     bus = LocalBus()
     uav = bus.endpoint()
-    _, mission = load_plan_mission(GOLDEN_PLAN)
-    page = LiveSupervisor(plan, mission, port=0, transport=bus.endpoint()).start()
+    page = LiveSupervisor(plan, port=0, transport=bus.endpoint()).start()
     try:
         host, _ = page.server.address
         assert host == "127.0.0.1"
@@ -189,8 +188,7 @@ def test_the_page_hears_the_fleet_on_loopback_multicast(plan):
     problem = multicast_problem(DEFAULT_GROUP, group_port)
     if problem is not None:
         pytest.skip(f"UDP multicast on 127.0.0.1 unavailable: {problem}")
-    _, mission = load_plan_mission(GOLDEN_PLAN)
-    page = LiveSupervisor(plan, mission, port=0, group_port=group_port).start()
+    page = LiveSupervisor(plan, port=0, group_port=group_port).start()
     uav = MulticastTransport(DEFAULT_GROUP, group_port)
     try:
         for k in range(10):

@@ -11,7 +11,8 @@ from supervise_helpers import replay_folder
 
 from uavmrta.cli import main
 from uavmrta.errors import InputError
-from uavmrta.supervise import find_plan, load_plan_mission, replay_document, scene_document
+from uavmrta.planning.mission_plan import MissionPlan
+from uavmrta.supervise import find_plan, replay_document, scene_document
 
 
 @pytest.fixture(scope="module")
@@ -20,8 +21,10 @@ def folder(tmp_path_factory):
 
 
 def test_the_scene_holds_every_site_obstacle_task_and_robot(folder):
-    plan, mission = load_plan_mission(find_plan(folder))
-    scene = scene_document(plan, mission)
+    plan = MissionPlan.load(find_plan(folder))
+    mission = plan.mission
+    assert mission is not None
+    scene = scene_document(plan)
     assert [s["id"] for s in scene["sites"]] == [s.id for s in mission.sites]
     assert scene["sites"][0]["depot"] and 49.49 < scene["sites"][0]["lat"] < 49.50
     assert len(scene["tasks"]) == 15 and len(scene["robots"]) == 4

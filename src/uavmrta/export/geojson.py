@@ -66,22 +66,22 @@ def plan_feature_collection(source: ExportSource) -> dict[str, Any]:
         for leg in route.legs:
             points += list(leg.waypoints[1:])
         xy = np.asarray(points)
-        entry = next(r for r in source.document["robots"] if r["index"] == route.robot)
+        entry = next(r for r in source.plan.robots if r.index == route.robot)
         features.append(
             _feature(
                 {"type": "LineString", "coordinates": _positions(source, xy[:, 0], xy[:, 1])},
                 {
                     "kind": "route",
                     "robot": route.robot_id,
-                    "sites": list(entry.get("sites", [])),
-                    "planned_cost": entry.get("route_cost"),
+                    "sites": list(entry.sites),
+                    "planned_cost": entry.route_cost,
                     "altitude_m": route.altitude_m,
                 },
             )
         )
     return {
         "type": "FeatureCollection",
-        "name": source.document.get("name", mission.name),
+        "name": source.plan.name,
         "features": features,
     }
 

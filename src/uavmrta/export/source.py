@@ -14,16 +14,13 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from uavmrta.errors import InputError, PlanError
 from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic
-from uavmrta.mission.load import mission_from_document
 from uavmrta.mission.model import Mission
-from uavmrta.planning.plan_file import read_plan
-from uavmrta.planning.verify import verify_plan_file
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.route import RobotRoute, inspection_contour, robot_routes
 from uavmrta.sim.simulator import SimulationParams
 
@@ -61,10 +58,10 @@ class MissionItem:
 
 @dataclass(frozen=True)
 class ExportSource:
-    """A plan read for export: its document, mission, geodetic origin and the flown routes."""
+    """A plan read for export: the plan, its mission, geodetic origin and the flown routes."""
 
     path: str
-    document: dict[str, Any]
+    plan: MissionPlan
     mission: Mission
     origin: GeoOrigin
     routes: tuple[RobotRoute, ...]
@@ -98,28 +95,17 @@ def load_export_source(path: str | Path, params: SimulationParams | None = None)
     The plan must embed its mission and pass the checker against it, as for ``simulate``.
     """
     source = str(path)
-    plan_file = read_plan(path)
-    document = plan_file.document
-    if not isinstance(document.get("mission"), dict):
-        raise PlanError(
-            "embeds no mission: only mission plans can be exported",
-            item="mission",
-            location=source,
-        )
-    _, _, violations = verify_plan_file(plan_file, source=source)
-    if violations:
-        raise PlanError("does not match its mission: " + "; ".join(violations), location=source)
-    mission = mission_from_document(document["mission"], source=source)
+    plan, mission = MissionPlan.load_flyable(path, "exported")
     p = params if params is not None else SimulationParams()
     try:
         routes = robot_routes(
-            document, mission, safety_distance_m=p.safety_distance_m, clearance_m=p.clearance_m
+            plan, mission, safety_distance_m=p.safety_distance_m, clearance_m=p.clearance_m
         )
     except ValueError as exc:
         raise PlanError(str(exc), location=source) from None
     georef = mission.georef
     origin = GeoOrigin(georef.latitude, georef.longitude, georef.altitude)
-    return ExportSource(source, document, mission, origin, tuple(routes), p)
+    return ExportSource(source, plan, mission, origin, tuple(routes), p)
 
 
 def mission_items(source: ExportSource, route: RobotRoute) -> list[MissionItem]:

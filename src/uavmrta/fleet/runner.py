@@ -22,7 +22,7 @@ import tempfile
 import time
 import uuid
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ from uavmrta.fleet.mesh import DEFAULT_TIMEOUT_S
 from uavmrta.fleet.packet import PACKET_FORMAT, PACKET_VERSION
 from uavmrta.fleet.transport import DEFAULT_GROUP, DEFAULT_IFACE, DEFAULT_PORT, DEFAULT_TTL
 from uavmrta.fleet.vehicle import VehicleConfig, spawn_context, vehicle_process
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.simulator import SimulationParams, default_max_time_s, plan_routes
 
 logger = logging.getLogger(__name__)
@@ -82,12 +83,12 @@ class FleetConfig:
     params: SimulationParams = field(default_factory=SimulationParams)
 
 
-def new_group_id(document: Mapping[str, Any]) -> str:
+def new_group_id(plan: MissionPlan) -> str:
     """Return a fresh id for a fleet run: the plan's name and a random suffix."""
-    return f"{document.get('name', 'plan')}-{uuid.uuid4().hex[:8]}"
+    return f"{plan.name}-{uuid.uuid4().hex[:8]}"
 
 
-def run_fleet(document: Mapping[str, Any], config: FleetConfig | None = None) -> dict[str, Any]:
+def run_fleet(plan: MissionPlan, config: FleetConfig | None = None) -> dict[str, Any]:
     """Fly a plan with one process per UAV over the mesh; return the JSON-ready summary.
 
     The summary holds ``tasks_planned``, ``tasks_performed``, ``min_separation_m``, ``lost``
@@ -97,7 +98,7 @@ def run_fleet(document: Mapping[str, Any], config: FleetConfig | None = None) ->
     cfg = config if config is not None else FleetConfig()
     if cfg.speed <= 0.0:
         raise ValueError(f"speed must be > 0, got {cfg.speed}")
-    mission, routes = plan_routes(document, cfg.params)
+    mission, routes = plan_routes(plan, cfg.params)
     if cfg.robots is not None:
         flying = {r.robot_id for r in routes}
         unknown = sorted(set(cfg.robots) - flying)
@@ -110,14 +111,14 @@ def run_fleet(document: Mapping[str, Any], config: FleetConfig | None = None) ->
     temp = tempfile.TemporaryDirectory(prefix="uavmrta-fleet-") if cfg.out_dir is None else None
     out = Path(temp.name if temp is not None else str(cfg.out_dir))
     out.mkdir(parents=True, exist_ok=True)
-    group_id = cfg.group_id or new_group_id(document)
+    group_id = cfg.group_id or new_group_id(plan)
     ctx = spawn_context()
     go, stop, start_wall = ctx.Event(), ctx.Event(), ctx.Value("d", 0.0)
     procs: dict[str, Any] = {}
     ready: dict[str, Any] = {}
     for r in routes:
         vc = VehicleConfig(
-            document=document,
+            plan=plan,
             robot_id=r.robot_id,
             group_id=group_id,
             speed=cfg.speed,
@@ -186,7 +187,7 @@ def run_fleet(document: Mapping[str, Any], config: FleetConfig | None = None) ->
     _report_deaths(procs, out, reported, lost)
     if lost and status == "complete":
         status = "lost UAVs"
-    summary = _summary(document, cfg, routes, out, procs, lost, group_id, status)
+    summary = _summary(plan, cfg, routes, out, procs, lost, group_id, status)
     summary["wall_time_s"] = round(time.monotonic() - wall0, 3)
     if temp is None:
         (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
@@ -260,7 +261,7 @@ def min_separation_from_tracks(out: Path, robots: list[str]) -> float | None:
 
 
 def _summary(
-    document: Mapping[str, Any],
+    plan: MissionPlan,
     cfg: FleetConfig,
     routes: list[Any],
     out: Path,
@@ -283,8 +284,8 @@ def _summary(
         "format": FLEET_SUMMARY_FORMAT,
         "version": 1,
         "packet_format": f"{PACKET_FORMAT} v{PACKET_VERSION}",
-        "plan": document.get("name"),
-        "objective": document.get("objective"),
+        "plan": plan.name,
+        "objective": plan.objective,
         "group_id": group_id,
         "multicast": {"group": cfg.group, "port": cfg.port, "ttl": cfg.ttl, "iface": cfg.iface},
         "speed": cfg.speed,
@@ -296,8 +297,3 @@ def _summary(
         "lost": sorted(lost),
         "robots": robots,
     }
-
-
-def with_out_dir(config: FleetConfig, out_dir: str | Path) -> FleetConfig:
-    """Return ``config`` writing to ``out_dir``."""
-    return replace(config, out_dir=str(out_dir))

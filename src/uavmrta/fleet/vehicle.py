@@ -19,7 +19,6 @@ import multiprocessing
 import os
 import signal
 import time
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,6 +38,7 @@ from uavmrta.fleet.transport import (
     Transport,
 )
 from uavmrta.mission.geo import enu_to_geodetic_fast
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.simulator import (
     FlightCore,
     Neighbours,
@@ -72,7 +72,7 @@ class VehicleConfig:
     """What one UAV process needs (picklable: it crosses a spawn).
 
     Attributes:
-        document: the plan document (mission embedded).
+        plan: the mission plan flown.
         robot_id: which robot of the plan this process flies.
         group_id: the fleet run's id, in every packet.
         speed: simulated seconds per wall-clock second.
@@ -90,7 +90,7 @@ class VehicleConfig:
         track_every: steps between two rows of ``track.csv``.
     """
 
-    document: Mapping[str, Any]
+    plan: MissionPlan
     robot_id: str
     group_id: str
     speed: float = 1.0
@@ -144,7 +144,7 @@ class Vehicle:
     def __init__(self, config: VehicleConfig, transport: Transport | None = None) -> None:
         """Build the UAV on its pad (transport None: `MulticastTransport` of the config)."""
         self.config = config
-        mission, routes = plan_routes(config.document, config.params)
+        mission, routes = plan_routes(config.plan, config.params)
         mine = [r for r in routes if r.robot_id == config.robot_id]
         if not mine:
             raise ValueError(f"robot {config.robot_id} has no route in the plan")
@@ -258,7 +258,7 @@ class Vehicle:
         if status is not None:
             core.uavs[0].status = status
         self._track_file.close()
-        result = core.result(cfg.document, cfg.seed)
+        result = core.result(cfg.plan, cfg.seed)
         write_outputs(result, self.out)
         robot = dict(result.summary["robots"][cfg.robot_id])
         transport = self.transport

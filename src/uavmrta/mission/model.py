@@ -152,13 +152,6 @@ class Mission:
                 return index
         raise KeyError(site_id)
 
-    def robot_index(self, robot_id: str) -> int:
-        """Return the index of a robot by id (KeyError if unknown)."""
-        for index, robot in enumerate(self.robots):
-            if robot.id == robot_id:
-                return index
-        raise KeyError(robot_id)
-
     def where(self, item: str) -> str | None:
         """Return ``file:line`` of an item path such as ``sites[3]``, when the loader knew it."""
         return self.locations.get(item)

@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from uavmrta.mission.model import Mission
 from uavmrta.planning.plan import Plan, objective_value
 from uavmrta.planning.problem import ProblemData
+
+if TYPE_CHECKING:
+    from uavmrta.planning.mission_plan import MissionPlan
 
 TOLERANCE = 1e-6
 """Relative tolerance on recomputed costs and budgets (float sums in another order)."""
@@ -113,8 +115,8 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= TOLERANCE * max(1.0, abs(a), abs(b))
 
 
-def check_cell_paths(mission: Mission, document: Mapping[str, Any]) -> tuple[str, ...]:
-    """Return what is wrong with the cell paths of a mission plan file's legs.
+def check_cell_paths(mission: Mission, plan: MissionPlan) -> tuple[str, ...]:
+    """Return what is wrong with the cell paths of a mission plan's legs.
 
     Each leg must run from its origin site's cell to its target's, one move at a time between
     neighbours the mission's connectivity allows (a diagonal never cutting an obstacle corner),
@@ -122,26 +124,23 @@ def check_cell_paths(mission: Mission, document: Mapping[str, Any]) -> tuple[str
     """
     grid = mission.grid
     v: list[str] = []
-    for entry in document.get("robots", []):
-        k = entry["index"]
+    routes = plan.solution.routes
+    for entry in plan.robots:
+        k = entry.index
         robot = mission.robots[k]
         no_fly = set(robot.no_fly)
-        routes = document.get("routes", [])
-        route = routes[k] if k < len(routes) else []
-        legs = [(leg["from"], leg["to"]) for leg in entry.get("legs", [])]
+        route = list(routes[k]) if k < len(routes) else []
+        legs = [(leg.origin, leg.target) for leg in entry.legs]
         tour = [0, *route, 0] if route else []
         if legs != list(itertools.pairwise(tour)):
             v.append(f"robot {robot.id}'s legs do not follow its route depot -> {route} -> depot")
-        for leg in entry.get("legs", []):
-            cells = [tuple(c) for c in leg.get("cells", [])]
-            name = f"robot {robot.id} leg {mission.sites[leg['from']].id}->{mission.sites[leg['to']].id}"
+        for leg in entry.legs:
+            cells = leg.cells
+            name = f"robot {robot.id} leg {mission.sites[leg.origin].id}->{mission.sites[leg.target].id}"
             if not cells:
                 v.append(f"{name} has no cell path")
                 continue
-            if (
-                cells[0] != mission.sites[leg["from"]].cell
-                or cells[-1] != mission.sites[leg["to"]].cell
-            ):
+            if cells[0] != mission.sites[leg.origin].cell or cells[-1] != mission.sites[leg.target].cell:
                 v.append(f"{name} does not run between its sites' cells")
             total = 0.0
             for (x0, y0), (x1, y1) in itertools.pairwise(cells):
@@ -158,6 +157,6 @@ def check_cell_paths(mission: Mission, document: Mapping[str, Any]) -> tuple[str
                     break
                 total += (math.sqrt(2.0) if diagonal else 1.0) * robot.cost_factor
             else:
-                if abs(total - leg["cost"]) > TOLERANCE * max(1.0, total):
-                    v.append(f"{name} costs {leg['cost']:g}; its cells cost {total:g}")
+                if abs(total - leg.cost) > TOLERANCE * max(1.0, total):
+                    v.append(f"{name} costs {leg.cost:g}; its cells cost {total:g}")
     return tuple(v)

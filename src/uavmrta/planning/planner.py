@@ -14,9 +14,13 @@ from typing import Any
 
 import numpy as np
 
+from uavmrta.costs import SiteCosts
 from uavmrta.errors import InfeasibleError
+from uavmrta.mission.model import Mission
 from uavmrta.planning.checker import CheckReport, check_plan
-from uavmrta.planning.problem import ProblemData
+from uavmrta.planning.mission_plan import MissionPlan
+from uavmrta.planning.mission_problem import problem_from_mission
+from uavmrta.planning.problem import Objective, ProblemData
 from uavmrta.planning.solvers import DEFAULT_SOLVER, SOLVERS, Progress, SolveResult
 
 _COMPILED_SOLVERS = frozenset({"ga-paper", "ga-lns", "milp"})
@@ -96,4 +100,70 @@ def solve(
         )
     raise RuntimeError(
         f"solver {solver} produced an invalid plan (a bug): " + "; ".join(report.violations)
+    )
+
+
+
+def plan_problem(
+    problem: ProblemData,
+    *,
+    solver: str = DEFAULT_SOLVER,
+    seed: int | None = 0,
+    time_limit: float | None = None,
+    progress: Progress | None = None,
+    stop: threading.Event | None = None,
+    mission: Mission | None = None,
+    costs: SiteCosts | None = None,
+    instance: str | None = None,
+    **params: Any,
+) -> MissionPlan:
+    """Return the checked plan of a problem (`solve`) as a `MissionPlan`.
+
+    ``mission`` and ``costs`` (its Dijkstra paths) make it a mission plan the simulator can
+    fly; ``instance`` names the precomputed-cost file of an instance plan.
+    """
+    result, report = solve(
+        problem,
+        solver=solver,
+        seed=seed,
+        time_limit=time_limit,
+        options=params,
+        progress=progress,
+        stop=stop,
+    )
+    return MissionPlan.from_solution(
+        problem, result, report, seed=seed, mission=mission, costs=costs, instance=instance
+    )
+
+
+def plan_mission(
+    mission: Mission,
+    *,
+    objective: Objective | None = None,
+    solver: str = DEFAULT_SOLVER,
+    seed: int | None = 0,
+    time_limit: float | None = None,
+    progress: Progress | None = None,
+    stop: threading.Event | None = None,
+    **params: Any,
+) -> MissionPlan:
+    """Return a checked plan of a mission: Dijkstra costs per robot, the solver, the checker.
+
+    ``objective`` overrides the mission's; ``params`` are the solver's settings (for the GAs
+    ``population`` and ``generations``, for ga-lns also its `LNSParams`, for the MILP its
+    `MILPParams`), and a solver refuses one it does not know (`ValueError`). `InfeasibleError`
+    when no plan within every budget is found; `MissionError` when the mission is impossible
+    (a site no robot reaches, a task no robot can do).
+    """
+    problem, costs = problem_from_mission(mission, objective=objective)
+    return plan_problem(
+        problem,
+        solver=solver,
+        seed=seed,
+        time_limit=time_limit,
+        progress=progress,
+        stop=stop,
+        mission=mission,
+        costs=costs,
+        **params,
     )

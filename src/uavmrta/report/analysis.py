@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.report.flight_logs import FlightLogs
 
 
@@ -108,7 +109,7 @@ def correlations(
     return per_robot, pooled
 
 
-def experiment_numbers(plan: dict[str, Any], logs: FlightLogs) -> dict[str, Any]:
+def experiment_numbers(plan: MissionPlan, logs: FlightLogs) -> dict[str, Any]:
     """Return the numbers of one experiment: fits, planned against flown objective, tasks.
 
     The fits are of transit (the paper's comparison); ``with_overheads`` repeats them counting
@@ -120,10 +121,10 @@ def experiment_numbers(plan: dict[str, Any], logs: FlightLogs) -> dict[str, Any]
     full_fits = {name: correlations(full, name) for name in ("energy_wh", "time_s")}
     robots = logs.summary["robots"]
     return {
-        "objective": plan["objective"],
-        "planned_objective": plan["objective_value"],
-        "planned_total_cost": plan["total_cost"],
-        "planned_max_cost": plan["max_cost"],
+        "objective": plan.objective,
+        "planned_objective": plan.objective_value,
+        "planned_total_cost": plan.total_cost,
+        "planned_max_cost": plan.max_cost,
         "flown_energy_wh": sum(r["energy_wh"] for r in robots.values()),
         "flown_completion_time_s": max((r["flight_time_s"] for r in robots.values()), default=0.0),
         "tasks_planned": logs.summary["tasks_planned"],

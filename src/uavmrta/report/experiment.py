@@ -17,9 +17,9 @@ from typing import Any
 
 from uavmrta import __version__
 from uavmrta.mission.model import Mission
-from uavmrta.planning.mission_problem import problem_from_mission
-from uavmrta.planning.plan_file import plan_document, write_plan
-from uavmrta.planning.planner import solve
+from uavmrta.planning.mission_plan import MissionPlan
+from uavmrta.planning.planner import plan_mission
+from uavmrta.planning.problem import Objective
 from uavmrta.planning.solvers import DEFAULT_SOLVER
 from uavmrta.report import figures as fig
 from uavmrta.report.analysis import correlations, experiment_numbers, sequences
@@ -30,7 +30,7 @@ from uavmrta.sim.simulator import SimulationParams, simulate_plan, write_outputs
 Stage = Callable[[str], None]
 """Called with the name of each stage as it starts, for a progress display."""
 
-OBJECTIVES = ("minsum", "minmax")
+OBJECTIVES: tuple[Objective, ...] = ("minsum", "minmax")
 MIN_SEPARATION_FRACTION = 0.5
 """The report flags a run where two UAVs came closer than this share of the safety distance."""
 
@@ -47,16 +47,14 @@ def run_experiments(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     say = stage or (lambda _: None)
-    plans: dict[str, dict[str, Any]] = {}
+    plans: dict[str, MissionPlan] = {}
     logs: dict[str, FlightLogs] = {}
     for objective in OBJECTIVES:
         say(f"planning {objective}")
-        problem, costs = problem_from_mission(mission, objective=objective)  # type: ignore[arg-type]
-        result, report = solve(problem, solver=solver, seed=seed)
-        plan = plan_document(problem, result, report, seed=seed, mission=mission, costs=costs)
+        plan = plan_mission(mission, objective=objective, solver=solver, seed=seed)
         folder = out / objective
         folder.mkdir(exist_ok=True)
-        write_plan(plan, folder / "plan.json")
+        plan.save(folder / "plan.json")
         say(f"flying {objective}")
         flown = simulate_plan(plan, seed=seed)
         write_outputs(flown, folder / "flight")
@@ -64,7 +62,7 @@ def run_experiments(
         logs[objective] = read_flight_logs(folder / "flight")
 
     say("analysing")
-    numbers = {
+    numbers: dict[str, dict[str, Any]] = {
         objective: experiment_numbers(plans[objective], logs[objective]) for objective in OBJECTIVES
     }
     summary = _summary(mission, plans, logs, numbers, seed, solver)
@@ -78,7 +76,7 @@ def run_experiments(
 
 def _summary(
     mission: Mission,
-    plans: dict[str, dict[str, Any]],
+    plans: dict[str, MissionPlan],
     logs: dict[str, FlightLogs],
     numbers: dict[str, dict[str, Any]],
     seed: int,
@@ -88,7 +86,7 @@ def _summary(
     energy_r = minsum["energy_vs_cost"]["r"]
     time_r = minmax["time_vs_cost"]["r"]
     separation = min(minsum["min_separation_m"], minmax["min_separation_m"])
-    used = [r["id"] for r in plans["minsum"]["robots"] if r["sites"]]
+    used = [r.id for r in plans["minsum"].flying_robots]
     half = MIN_SEPARATION_FRACTION * SimulationParams().safety_distance_m
     checks = {
         f"MinSum uses {', '.join(used)}": True,
@@ -161,7 +159,7 @@ def _write_tables(out: Path, logs: dict[str, FlightLogs]) -> None:
 
 
 def _figures(
-    mission: Mission, plans: dict[str, dict[str, Any]], logs: dict[str, FlightLogs], folder: Path
+    mission: Mission, plans: dict[str, MissionPlan], logs: dict[str, FlightLogs], folder: Path
 ) -> dict[str, Path]:
     colours = {r.id: k for k, r in enumerate(mission.robots)}
     drawn: dict[str, Path] = {}

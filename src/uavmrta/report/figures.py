@@ -21,6 +21,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Wedge
 
 from uavmrta.mission.model import Mission
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.report.analysis import LinearFit, Sequence
 from uavmrta.report.flight_logs import FlightLogs
 
@@ -102,19 +103,17 @@ def _draw_map(ax: Any, mission: Mission) -> None:
     ax.set_ylabel("north (m)")
 
 
-def mission_map(mission: Mission, plans: Mapping[str, dict[str, Any]]) -> Figure:
+def mission_map(mission: Mission, plans: Mapping[str, MissionPlan]) -> Figure:
     """Return the map with each plan's routes, one panel per plan (``{"MinSum": plan, ...}``)."""
     figure, axes = _figure(1, len(plans), (6.2 * len(plans), 6.4))
     size = mission.grid.cell_size
     for ax, (title, plan) in zip(axes[0], plans.items(), strict=True):
         _draw_map(ax, mission)
         handles: list[Any] = []
-        for robot in plan["robots"]:
-            if not robot["legs"]:
-                continue
-            k = robot["index"]
+        for robot in plan.flying_robots:
+            k = robot.index
             offset = (k - 1.5) * 0.08 * size  # routes that share cells stay distinguishable
-            cells = [cell for leg in robot["legs"] for cell in leg["cells"]]
+            cells = [cell for leg in robot.legs for cell in leg.cells]
             xs = [(c[0] + 0.5) * size + offset for c in cells]
             ys = [(c[1] + 0.5) * size + offset for c in cells]
             ax.plot(xs, ys, color=robot_colour(k), linewidth=2, alpha=0.9, zorder=3)
@@ -124,7 +123,7 @@ def mission_map(mission: Mission, plans: Mapping[str, dict[str, Any]]) -> Figure
                     [],
                     color=robot_colour(k),
                     linewidth=2,
-                    label=f"{robot['id']}: cost {robot['route_cost']:g}",
+                    label=f"{robot.id}: cost {robot.route_cost:g}",
                 )
             )
         handles += [
@@ -132,7 +131,7 @@ def mission_map(mission: Mission, plans: Mapping[str, dict[str, Any]]) -> Figure
         ]
         handles.append(Line2D([], [], marker="s", color="black", linestyle="", label="depot"))
         ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.9)
-        ax.set_title(f"{title}: objective {plan['objective_value']:g} (cost units)")
+        ax.set_title(f"{title}: objective {plan.objective_value:g} (cost units)")
     figure.suptitle(f"{mission.name}: plans on the grid map ({mission.grid.cell_size:g} m cells)")
     return figure
 

@@ -86,6 +86,18 @@ class GustParams:
             raise ValueError(f"GustParams.time_constant_s must be > 0, got {self.time_constant_s}")
 
     @classmethod
+    def steady(cls, speed_m_s: float, from_deg: float) -> GustParams:
+        """Return a steady wind of ``speed_m_s`` blowing from bearing ``from_deg`` (0: from the
+        north, 90: from the east), with gusts of 10 % of its speed and a 2 s correlation time:
+        what ``simulate --wind SPEED DIR`` flies."""
+        bearing = math.radians(from_deg)
+        return cls(
+            mean_wind_enu_m_s=(-speed_m_s * math.sin(bearing), -speed_m_s * math.cos(bearing), 0.0),
+            sigma_m_s=(0.1 * speed_m_s,) * 3,
+            time_constant_s=(2.0,) * 3,
+        )
+
+    @classmethod
     def dryden_low_altitude(
         cls,
         wind_speed_6m_m_s: float,

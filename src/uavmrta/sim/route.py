@@ -22,14 +22,14 @@ Frames: ENU metres from the grid's south-west corner (the mission's `GeoReferenc
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavmrta.mission.model import Grid, Mission, Site
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.shapes import FourierContour
 
 FloatArray = NDArray[np.float64]
@@ -215,17 +215,17 @@ class RobotRoute:
 
 
 def robot_routes(
-    plan: Mapping[str, Any],
+    plan: MissionPlan,
     mission: Mission,
     *,
     safety_distance_m: float,
     clearance_m: float | None = None,
 ) -> list[RobotRoute]:
-    """Return the route of every robot of a plan document that has at least one stop.
+    """Return the route of every robot of a plan that has at least one stop.
 
     Args:
-        plan: the plan file document (`uavmrta.planning.plan_file`), legs with ``cells``.
-        mission: the plan's mission (``mission_from_document(plan["mission"])``).
+        plan: a mission plan, legs with ``cells``.
+        mission: the plan's mission (``plan.mission``).
         safety_distance_m: the avoidance D-bar; pads are at least this far from the depot and
             from each other.
         clearance_m: shortcut clearance from blocked cells, m; default
@@ -233,38 +233,30 @@ def robot_routes(
     """
     grid = mission.grid
     clear = DEFAULT_CLEARANCE_FRACTION * grid.cell_size if clearance_m is None else clearance_m
-    flying = [entry for entry in plan["robots"] if entry.get("stops")]
+    flying = plan.flying_robots
     depot_xy = np.array(grid.centre_m(mission.sites[0].cell))
     pads = depot_pads(grid, depot_xy, len(flying), safety_distance_m, safety_distance_m)
     routes = []
     for entry, pad in zip(flying, pads, strict=True):
         legs = []
-        raw_legs = entry["legs"]
+        raw_legs = entry.legs
         for n, leg in enumerate(raw_legs):
-            cells = leg.get("cells")
+            cells = leg.cells
             if not cells:
-                raise ValueError(f"robot {entry['id']} leg {n} has no cell path")
+                raise ValueError(f"robot {entry.id} leg {n} has no cell path")
             pts = cell_centres(grid, cells)
             if n == 0:
                 pts = np.vstack([pad[None, :], pts])
             if n == len(raw_legs) - 1:
                 pts = np.vstack([pts, pad[None, :]])
             legs.append(
-                RouteLeg(
-                    int(leg["from"]),
-                    int(leg["to"]),
-                    float(leg["cost"]),
-                    shortcut_path(grid, pts, clear),
-                )
+                RouteLeg(leg.origin, leg.target, leg.cost, shortcut_path(grid, pts, clear))
             )
-        stops = tuple(
-            (int(s["site"]), tuple(int(t) for t in s["tasks"]), tuple(s["measurements"]))
-            for s in entry["stops"]
-        )
+        stops = tuple((s.site, s.tasks, s.measurements) for s in entry.stops)
         routes.append(
             RobotRoute(
-                robot=int(entry["index"]),
-                robot_id=str(entry["id"]),
+                robot=entry.index,
+                robot_id=entry.id,
                 pad=np.asarray(pad, dtype=float),
                 altitude_m=mission.georef.flight_altitude,
                 legs=tuple(legs),

@@ -30,8 +30,8 @@ from numba import njit
 from numpy.typing import NDArray
 
 from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic
-from uavmrta.mission.load import mission_from_document
 from uavmrta.mission.model import Mission
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.airframe import F450_CLASS, STANDARD_GRAVITY_M_S2, Airframe
 from uavmrta.sim.avoidance import (
     DEFAULT_REPULSIVE_SPEED_M_S,
@@ -581,7 +581,7 @@ class FlightCore:
                 u.status, u.end_t = TIMEOUT, end_t
                 logger.warning("%s: timeout at t = %.1f s", u.route.robot_id, end_t)
 
-    def result(self, document: Mapping[str, Any], seed: int | None) -> SimulationResult:
+    def result(self, plan: MissionPlan, seed: int | None) -> SimulationResult:
         """Return the run as a `SimulationResult` (call `finish` first)."""
         routes, uavs, events, battery = self.routes, self.uavs, self.events, self.battery
         timeseries = _timeseries(self.samples, routes, self.origin)
@@ -589,8 +589,8 @@ class FlightCore:
         energy = battery.energy_used_wh
         min_sep = self.min_separation_m
         summary: dict[str, Any] = {
-            "plan": document.get("name"),
-            "objective": document.get("objective"),
+            "plan": plan.name,
+            "objective": plan.objective,
             "seed": seed,
             "dt_s": self.dt,
             "simulated_time_s": _round_time(self.t_s),
@@ -640,7 +640,7 @@ class FlightCore:
 
 
 def simulate_plan(
-    document: Mapping[str, Any],
+    plan: MissionPlan,
     *,
     seed: int = 0,
     dt: float = 0.02,
@@ -651,7 +651,7 @@ def simulate_plan(
     """Return the simulation of every UAV of a plan, flown together at a fixed step.
 
     Args:
-        document: a plan file document with its ``mission`` embedded and cell paths on legs.
+        plan: a mission plan (its mission embedded, cell paths on legs).
         seed: seed of the one random generator (gusts, GPS noise).
         dt: integration and control step, s.
         wind: steady wind and gusts (None: calm air).
@@ -662,26 +662,24 @@ def simulate_plan(
     if dt <= 0.0:
         raise ValueError(f"dt must be > 0 s, got {dt}")
     p = params if params is not None else SimulationParams()
-    mission, routes = plan_routes(document, p)
+    mission, routes = plan_routes(plan, p)
     if max_time_s is None:
         max_time_s = default_max_time_s(routes, mission, p)
     core = FlightCore(mission, routes, rng=np.random.default_rng(seed), dt=dt, wind=wind, params=p)
     while not core.all_done and core.t_s < max_time_s - 1e-9:
         core.step()
     core.finish()
-    return core.result(document, seed)
+    return core.result(plan, seed)
 
 
 def plan_routes(
-    document: Mapping[str, Any], params: SimulationParams | None = None
+    plan: MissionPlan, params: SimulationParams | None = None
 ) -> tuple[Mission, list[RobotRoute]]:
-    """Return a plan document's mission and the route of each of its flying robots."""
+    """Return a plan's mission and the route of each of its flying robots."""
     p = params if params is not None else SimulationParams()
-    if "mission" not in document:
-        raise ValueError("the plan does not embed its mission; plan it from a mission file")
-    mission = mission_from_document(document["mission"])
+    mission = plan.require_mission("flown")
     routes = robot_routes(
-        document, mission, safety_distance_m=p.safety_distance_m, clearance_m=p.clearance_m
+        plan, mission, safety_distance_m=p.safety_distance_m, clearance_m=p.clearance_m
     )
     return mission, routes
 

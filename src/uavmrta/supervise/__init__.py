@@ -6,13 +6,12 @@ served by a standard-library HTTP server bound to 127.0.0.1 (`server`); the page
 script ship in ``static/`` and fetch nothing from the internet.
 """
 
-from uavmrta.supervise.replay import find_plan, load_plan_mission, replay_document, scene_document
+from uavmrta.supervise.replay import find_plan, replay_document, scene_document
 from uavmrta.supervise.server import SupervisionServer
 
 __all__ = [
     "SupervisionServer",
     "find_plan",
-    "load_plan_mission",
     "replay_document",
     "scene_document",
 ]

@@ -27,7 +27,7 @@ import logging
 import threading
 import time
 from collections import Counter
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,7 +41,7 @@ from uavmrta.fleet.transport import (
     Transport,
 )
 from uavmrta.mission.geo import GeoOrigin, geodetic_to_enu
-from uavmrta.mission.model import Mission
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.simulator import plan_routes
 from uavmrta.supervise.replay import FORMAT, VERSION, scene_document
 from uavmrta.supervise.server import DEFAULT_HOST, SupervisionServer
@@ -82,15 +82,15 @@ class LiveState:
 
     def __init__(
         self,
-        plan: Mapping[str, Any],
+        plan: MissionPlan,
         group_id: str | None = None,
         timeout_s: float = DEFAULT_TIMEOUT_S,
         min_silence_wall_s: float = MIN_SILENCE_WALL_S,
     ) -> None:
-        """Follow the fleet flying ``plan`` (a plan document with its mission).
+        """Follow the fleet flying ``plan`` (a mission plan).
 
         Args:
-            plan: the plan document flown.
+            plan: the plan flown.
             group_id: the fleet run's id to follow; None follows the first one heard from a
                 UAV of the plan, and a newer one once every UAV of the followed run has been
                 silent for ``timeout_s`` of wall clock (the next run of the same plan).
@@ -322,8 +322,7 @@ class LiveSupervisor:
 
     def __init__(
         self,
-        plan: Mapping[str, Any],
-        mission: Mission,
+        plan: MissionPlan,
         *,
         host: str = DEFAULT_HOST,
         port: int = DEFAULT_HTTP_PORT,
@@ -345,7 +344,7 @@ class LiveSupervisor:
             transport = MulticastTransport(group, group_port, iface=iface)
         try:
             self.server = SupervisionServer(
-                {"scene": scene_document(dict(plan), mission), "session": {"mode": "live"}},
+                {"scene": scene_document(plan), "session": {"mode": "live"}},
                 host=host,
                 port=port,
                 dynamic={"live": lambda: self.state.snapshot(trails=True)},

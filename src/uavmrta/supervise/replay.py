@@ -18,24 +18,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from uavmrta.errors import PlanError
 from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic
-from uavmrta.mission.load import mission_from_document
-from uavmrta.mission.model import Mission
-from uavmrta.planning.plan_file import FORMAT as PLAN_FORMAT
-from uavmrta.planning.plan_file import read_plan
+from uavmrta.planning.mission_plan import FORMAT as PLAN_FORMAT
+from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.report.flight_logs import LogError, read_flight_logs
 
 FORMAT = "uavmrta-supervise"
 VERSION = 1
-
-
-def load_plan_mission(path: str | Path) -> tuple[dict[str, Any], Mission]:
-    """Return a plan file's document and the mission it embeds; `PlanError` if it has none."""
-    document = read_plan(path).document
-    if not isinstance(document.get("mission"), dict):
-        raise PlanError("embeds no mission", item="mission", location=str(path))
-    return document, mission_from_document(document["mission"], source=str(path))
 
 
 def find_plan(folder: str | Path) -> Path:
@@ -56,8 +45,9 @@ def find_plan(folder: str | Path) -> Path:
     return found[0]
 
 
-def scene_document(plan: dict[str, Any], mission: Mission) -> dict[str, Any]:
+def scene_document(plan: MissionPlan) -> dict[str, Any]:
     """Return the scene of a mission plan: grid, measurements, sites, obstacles, robots."""
+    mission = plan.require_mission("supervised")
     grid = mission.grid
     origin = GeoOrigin(mission.georef.latitude, mission.georef.longitude, mission.georef.altitude)
     centres = [grid.centre_m(site.cell) for site in mission.sites]
@@ -78,19 +68,19 @@ def scene_document(plan: dict[str, Any], mission: Mission) -> dict[str, Any]:
     ]
     robots = [
         {
-            "id": str(entry["id"]),
+            "id": robot.id,
             "stops": [
-                {"site": s["site_id"], "tasks": list(s["tasks"]), "measurements": s["measurements"]}
-                for s in entry.get("stops", [])
+                {"site": s.site_id, "tasks": list(s.tasks), "measurements": list(s.measurements)}
+                for s in robot.stops
             ],
         }
-        for entry in plan.get("robots", [])
+        for robot in plan.robots
     ]
     return {
         "format": FORMAT,
         "version": VERSION,
         "name": mission.name,
-        "objective": plan.get("objective"),
+        "objective": plan.objective,
         "grid": {
             "nx": grid.nx,
             "ny": grid.ny,

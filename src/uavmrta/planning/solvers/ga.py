@@ -13,10 +13,8 @@ from __future__ import annotations
 
 import threading
 import time
-import tomllib
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -68,12 +66,6 @@ class GAParams:
         if unknown:
             raise ValueError(f"unknown GA parameters: {', '.join(sorted(unknown))}")
         return GAParams(**values)
-
-    @staticmethod
-    def from_toml(path: str | Path) -> GAParams:
-        """Return params from the ``[ga]`` table of a TOML file."""
-        with open(path, "rb") as handle:
-            return GAParams.from_mapping(tomllib.load(handle).get("ga", {}))
 
 
 def initial_population(

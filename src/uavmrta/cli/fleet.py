@@ -7,45 +7,42 @@ import sys
 from typing import TYPE_CHECKING
 
 import click
-from rich.console import Console
 from rich.table import Table
 
-from uavmrta.errors import InputError, PlanError
-from uavmrta.fleet.transport import DEFAULT_GROUP, DEFAULT_IFACE, DEFAULT_PORT, DEFAULT_TTL
+from uavmrta.cli.common import (
+    ExitCode,
+    err,
+    fleet_id_option,
+    group_option,
+    iface_option,
+    out,
+    page_options,
+    plan_argument,
+)
+from uavmrta.errors import InputError
+from uavmrta.fleet.transport import DEFAULT_PORT, DEFAULT_TTL
+from uavmrta.supervise.server import DEFAULT_PORT as DEFAULT_PAGE_PORT
 
 if TYPE_CHECKING:
     # The command, not the fleet library, starts the page: the CLI sits above both.
+    from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.supervise.live import LiveSupervisor
-
-out = Console(highlight=False, soft_wrap=True)
-err = Console(stderr=True, highlight=False)
 
 
 @click.command()
-@click.argument("plan_path", metavar="PLAN", type=click.Path(dir_okay=False))
+@plan_argument()
 @click.option(
     "--speed", type=float, default=1.0, show_default=True, help="Simulated s per wall-clock s."
 )
-@click.option("--group", default=DEFAULT_GROUP, show_default=True, help="Multicast group.")
+@group_option()
 @click.option("--port", type=int, default=DEFAULT_PORT, show_default=True, help="UDP port.")
 @click.option("--ttl", type=int, default=DEFAULT_TTL, show_default=True, help="Multicast TTL.")
-@click.option(
-    "--iface",
-    default=DEFAULT_IFACE,
-    show_default=True,
-    help="IPv4 address of the interface to join and send on.",
-)
+@iface_option()
 @click.option(
     "--loss", type=float, default=0.0, show_default=True, help="Injected receive loss, [0, 1)."
 )
 @click.option("--no-supervise", is_flag=True, help="Do not start the supervision page.")
-@click.option(
-    "--supervise-host", default="127.0.0.1", show_default=True, help="Address of the page."
-)
-@click.option(
-    "--supervise-port", type=click.IntRange(0, 65535), default=8765, show_default=True,
-    help="Port of the page (0: any free port).",
-)  # fmt: skip
+@page_options("--supervise-host", "--supervise-port", DEFAULT_PAGE_PORT)
 @click.option(
     "--out", "out_dir", type=click.Path(file_okay=False), default="fleet-out", show_default=True
 )
@@ -61,9 +58,7 @@ err = Console(stderr=True, highlight=False)
     metavar="ID,ID",
     help="Fly only these robots here (several hosts: each its share, same --fleet-id and --start-at).",
 )
-@click.option(
-    "--fleet-id", help="The run's id in every packet (default: the plan's name + random)."
-)
+@fleet_id_option("The run's id in every packet (default: the plan's name + random).")
 @click.option(
     "--start-at",
     type=float,
@@ -97,8 +92,7 @@ def fleet(
     """
     from uavmrta.fleet.runner import FleetConfig, new_group_id, run_fleet
     from uavmrta.fleet.transport import multicast_problem
-    from uavmrta.planning.plan_file import read_plan
-    from uavmrta.planning.verify import verify_plan_file
+    from uavmrta.planning.mission_plan import MissionPlan
 
     if speed <= 0.0:
         raise click.BadParameter("must be > 0", param_hint="--speed")
@@ -106,22 +100,15 @@ def fleet(
         raise click.BadParameter("must be in [0, 1)", param_hint="--loss")
     if rate <= 0.0:
         raise click.BadParameter("must be > 0", param_hint="--rate")
-    plan_file = read_plan(plan_path)
-    if not isinstance(plan_file.document.get("mission"), dict):
-        raise PlanError(
-            "embeds no mission: only mission plans can be flown", item="mission", location=plan_path
-        )
-    _, _, violations = verify_plan_file(plan_file, source=plan_path)
-    if violations:
-        raise PlanError("does not match its mission: " + "; ".join(violations), location=plan_path)
+    plan, _ = MissionPlan.load_flyable(plan_path, "flown")
     problem = multicast_problem(group, port, ttl=ttl, iface=iface)
     if problem is not None:
         raise InputError(f"multicast does not work: {problem}", item="--iface")
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
-    group_id = fleet_id or new_group_id(plan_file.document)
+    group_id = fleet_id or new_group_id(plan)
     chosen = tuple(r.strip() for r in robots.split(",") if r.strip()) if robots else None
     if chosen is not None:
-        flying = [r["id"] for r in plan_file.document.get("robots", []) if r.get("sites")]
+        flying = [r.id for r in plan.flying_robots]
         unknown = [r for r in chosen if r not in flying]
         if unknown or not chosen:
             raise click.BadParameter(
@@ -130,7 +117,7 @@ def fleet(
             )
     page = None
     if not no_supervise:
-        page = _start_page(plan_path, group, port, iface, group_id, supervise_host, supervise_port)
+        page = _start_page(plan, group, port, iface, group_id, supervise_host, supervise_port)
     config = FleetConfig(
         speed=speed,
         group=group,
@@ -147,7 +134,7 @@ def fleet(
         start_at=start_at,
     )
     try:
-        summary = run_fleet(plan_file.document, config)
+        summary = run_fleet(plan, config)
     finally:
         if page is not None:
             page.stop()
@@ -172,23 +159,20 @@ def fleet(
         f"{', '.join(summary['lost']) or 'none'}; {summary['status']}; logs in {out_dir}"
     )
     if summary["status"] == "interrupted":
-        sys.exit(130)
+        sys.exit(ExitCode.INTERRUPTED)
     if summary["lost"] or summary["tasks_performed"] < summary["tasks_planned"]:
-        sys.exit(1)
+        sys.exit(ExitCode.FAILURE)
 
 
 def _start_page(
-    plan_path: str, group: str, port: int, iface: str, group_id: str, host: str, http_port: int
+    plan: MissionPlan, group: str, port: int, iface: str, group_id: str, host: str, http_port: int
 ) -> LiveSupervisor | None:
     """Start the live supervision page of this run in threads; return it (None if it fails)."""
     from uavmrta.supervise.live import LiveSupervisor
-    from uavmrta.supervise.replay import load_plan_mission
 
-    plan, mission = load_plan_mission(plan_path)
     try:
         page = LiveSupervisor(
             plan,
-            mission,
             host=host,
             port=http_port,
             group=group,

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import click
 
+from uavmrta.cli.common import plan_argument
+
 
 @click.group()
 def export() -> None:
@@ -25,12 +27,12 @@ def _per_uav(plan_path: str, out_dir: str, writer: Callable[..., list[Path]]) ->
 
     source = load_export_source(plan_path)
     flying = {r.robot_id for r in source.routes}
-    skipped = [str(r["id"]) for r in source.document["robots"] if str(r["id"]) not in flying]
+    skipped = [r.id for r in source.plan.robots if r.id not in flying]
     _report(writer(source, out_dir), skipped)
 
 
 @export.command()
-@click.argument("plan_path", metavar="PLAN", type=click.Path(dir_okay=False))
+@plan_argument()
 @click.argument("out_dir", metavar="DIR", type=click.Path(file_okay=False))
 def qgc(plan_path: str, out_dir: str) -> None:
     """Write one QGroundControl .plan per UAV of PLAN into DIR."""
@@ -40,7 +42,7 @@ def qgc(plan_path: str, out_dir: str) -> None:
 
 
 @export.command()
-@click.argument("plan_path", metavar="PLAN", type=click.Path(dir_okay=False))
+@plan_argument()
 @click.argument("out_dir", metavar="DIR", type=click.Path(file_okay=False))
 def wpl(plan_path: str, out_dir: str) -> None:
     """Write one QGC WPL 110 waypoint file per UAV of PLAN into DIR."""
@@ -50,7 +52,7 @@ def wpl(plan_path: str, out_dir: str) -> None:
 
 
 @export.command(name="geojson")
-@click.argument("plan_path", metavar="PLAN", type=click.Path(dir_okay=False))
+@plan_argument()
 @click.argument("out_file", metavar="FILE", type=click.Path(dir_okay=False))
 def geojson_command(plan_path: str, out_file: str) -> None:
     """Write PLAN's sites, obstacles and routes to FILE as RFC 7946 GeoJSON."""

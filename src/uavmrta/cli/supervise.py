@@ -6,9 +6,9 @@ from typing import TYPE_CHECKING
 
 import click
 
-from uavmrta.fleet.transport import DEFAULT_GROUP, DEFAULT_IFACE
+from uavmrta.cli.common import fleet_id_option, group_option, iface_option, page_options
 from uavmrta.fleet.transport import DEFAULT_PORT as DEFAULT_GROUP_PORT
-from uavmrta.supervise.server import DEFAULT_HOST, DEFAULT_PORT
+from uavmrta.supervise.server import DEFAULT_PORT
 
 if TYPE_CHECKING:
     from uavmrta.supervise.live import LiveSupervisor
@@ -28,28 +28,16 @@ if TYPE_CHECKING:
     help="The plan flown: live, the one the fleet flies (required); with --replay, the one "
     "that was flown [the one plan file inside the replay folder].",
 )
-@click.option("--host", default=DEFAULT_HOST, show_default=True, help="Address to bind.")
-@click.option(
-    "--port", default=DEFAULT_PORT, show_default=True, type=click.IntRange(0, 65535),
-    help="Port of the page (0: any free port).",
-)  # fmt: skip
-@click.option(
-    "--group", default=DEFAULT_GROUP, show_default=True, help="Live: the fleet's multicast group."
-)
+@page_options("--host", "--port", DEFAULT_PORT)
+@group_option("Live: the fleet's multicast group.")
 @click.option(
     "--group-port", default=DEFAULT_GROUP_PORT, show_default=True,
     type=click.IntRange(1, 65535), help="Live: the UDP port of the fleet's group.",
 )  # fmt: skip
-@click.option(
-    "--iface",
-    default=DEFAULT_IFACE,
-    show_default=True,
-    help="Live: IPv4 address of the interface to join the group on.",
-)
-@click.option(
-    "--fleet-id",
-    help="Live: follow only this fleet run (the packets' group id) [the first run of the plan "
-    "heard, then the next once it has ended].",
+@iface_option("Live: IPv4 address of the interface to join the group on.")
+@fleet_id_option(
+    "Live: follow only this fleet run (the packets' group id) [the first run of the plan "
+    "heard, then the next once it has ended]."
 )
 def supervise(
     replay_dir: str | None,
@@ -67,12 +55,8 @@ def supervise(
     a simulation's output, with play, pause and speed.
     """
     from uavmrta.errors import InputError
-    from uavmrta.supervise.replay import (
-        find_plan,
-        load_plan_mission,
-        replay_document,
-        scene_document,
-    )
+    from uavmrta.planning.mission_plan import MissionPlan
+    from uavmrta.supervise.replay import find_plan, replay_document, scene_document
     from uavmrta.supervise.server import SupervisionServer
 
     server: SupervisionServer | LiveSupervisor
@@ -81,11 +65,10 @@ def supervise(
             raise click.UsageError("give --plan PLAN (live) or --replay DIR")
         from uavmrta.supervise.live import LiveSupervisor
 
-        plan, mission = load_plan_mission(plan_path)
+        plan, _ = MissionPlan.load_flyable(plan_path, "supervised")
         try:
             server = LiveSupervisor(
                 plan,
-                mission,
                 host=host,
                 port=port,
                 group=group,
@@ -101,9 +84,9 @@ def supervise(
         what = f"live, fleet on {group}:{group_port} via {iface}"
     else:
         replay = replay_document(replay_dir)
-        plan, mission = load_plan_mission(plan_path or find_plan(replay_dir))
+        plan, _ = MissionPlan.load_flyable(plan_path or find_plan(replay_dir), "supervised")
         documents = {
-            "scene": scene_document(plan, mission),
+            "scene": scene_document(plan),
             "replay": replay,
             "session": {"mode": "replay"},
         }

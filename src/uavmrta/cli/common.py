@@ -1,0 +1,107 @@
+"""What every command shares: the two consoles, the exit statuses, the default mission, the
+solver's progress bar, and the click options that several commands take."""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from uavmrta.fleet.transport import DEFAULT_GROUP, DEFAULT_IFACE
+from uavmrta.supervise.server import DEFAULT_HOST
+
+out = Console(highlight=False, soft_wrap=True)
+err = Console(stderr=True, highlight=False)
+
+
+class ExitCode(enum.IntEnum):
+    """The exit status of every command (README, "Exit status")."""
+
+    OK = 0
+    FAILURE = 1
+    """``check`` found violations; a solver's process died before it had a plan; the fleet
+    lost a UAV or left tasks undone."""
+    BAD_INPUT = 2
+    """A mission, instance, plan file or option is wrong; the message names the item."""
+    INFEASIBLE = 3
+    """No plan within every budget was found."""
+    INTERRUPTED = 130
+    """128 + SIGINT, the shell's status for a command ended by Ctrl-C."""
+
+
+def mission_path(mission: str | None) -> Path:
+    """Return the mission file a command reads: MISSION, or the bundled example."""
+    from uavmrta.mission import example_path
+
+    return Path(mission) if mission else example_path("laugui")
+
+
+@contextmanager
+def solver_progress(label: str, enabled: bool) -> Iterator[Callable[[float, float], None] | None]:
+    """Yield a progress callback drawing a bar on stderr (None when not a terminal, or quiet)."""
+    if not enabled:
+        yield None
+        return
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("best {task.fields[best]}"),
+        TimeElapsedColumn(),
+        console=err,
+        transient=True,
+    ) as bar:
+        task = bar.add_task(label, total=1.0, best="-")
+
+        def update(fraction: float, best: float) -> None:
+            bar.update(task, completed=fraction, best=f"{best:g}")
+
+        yield update
+
+
+Decorator = Callable[[Callable[..., Any]], Callable[..., Any]]
+
+
+def plan_argument() -> Decorator:
+    """PLAN: a plan file written by ``uavmrta plan``."""
+    return click.argument("plan_path", metavar="PLAN", type=click.Path(dir_okay=False))
+
+
+def group_option(help_text: str = "Multicast group.") -> Decorator:
+    """``--group``: the fleet's multicast group."""
+    return click.option("--group", default=DEFAULT_GROUP, show_default=True, help=help_text)
+
+
+def iface_option(
+    help_text: str = "IPv4 address of the interface to join and send on.",
+) -> Decorator:
+    """``--iface``: the interface the mesh joins its group on."""
+    return click.option("--iface", default=DEFAULT_IFACE, show_default=True, help=help_text)
+
+
+def fleet_id_option(help_text: str) -> Decorator:
+    """``--fleet-id``: the fleet run's id in every packet."""
+    return click.option("--fleet-id", help=help_text)
+
+
+def page_options(host: str, port: str, default_port: int) -> Callable[..., Any]:
+    """The supervision page's address: ``host`` and ``port`` options (127.0.0.1 by default)."""
+
+    def decorate(command: Callable[..., Any]) -> Callable[..., Any]:
+        command = click.option(
+            port,
+            type=click.IntRange(0, 65535),
+            default=default_port,
+            show_default=True,
+            help="Port of the page (0: any free port).",
+        )(command)
+        return click.option(
+            host, default=DEFAULT_HOST, show_default=True, help="Address of the page."
+        )(command)
+
+    return decorate

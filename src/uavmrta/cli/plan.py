@@ -1,0 +1,174 @@
+"""``uavmrta plan``: allocate every task of a mission (or an instance) and write the checked plan.
+
+Interrupted once (Ctrl-C), it still writes its best plan so far, checked, and exits 130 all the
+same: the plan is valid but the search did not run its course, and a script that chains ``plan
+&& simulate`` should not take it for a finished one. Interrupted twice it writes nothing.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import TYPE_CHECKING, Any
+
+import click
+from rich.markup import escape
+from rich.table import Table
+
+from uavmrta.cli.common import ExitCode, err, mission_path, out, solver_progress
+from uavmrta.errors import InfeasibleError
+
+if TYPE_CHECKING:
+    from uavmrta.planning.mission_plan import MissionPlan
+
+
+@click.command()
+@click.argument("mission", required=False, type=click.Path(dir_okay=False))
+@click.option(
+    "--instance",
+    type=click.Path(dir_okay=False),
+    help="Precomputed-cost JSON instead of a mission.",
+)
+@click.option(
+    "--objective", type=click.Choice(["minsum", "minmax"]), help="Override the file's objective."
+)
+@click.option(
+    "--solver",
+    default=None,
+    help="ga-lns (default), ga-paper (the paper's method), milp (exact, HiGHS), brute-force (tiny "
+    "missions), ortools or pyvrp (the peers extra).",
+)
+@click.option(
+    "--seed", type=int, default=0, show_default=True, help="Random seed: same seed, same plan."
+)
+@click.option(
+    "--time-limit",
+    type=click.FloatRange(min=0, min_open=True),
+    help="Stop the solver after S seconds.",
+)
+@click.option("--population", type=click.IntRange(min=2), help="GA population tau_p.")
+@click.option("--generations", type=click.IntRange(min=0), help="GA generations tau_g.")
+@click.option(
+    "--out",
+    "out_path",
+    type=click.Path(dir_okay=False),
+    help="Plan file to write [NAME-OBJECTIVE.plan.json].",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the plan JSON instead of the summary.")
+def plan(
+    mission: str | None,
+    instance: str | None,
+    objective: str | None,
+    solver: str | None,
+    seed: int,
+    time_limit: float | None,
+    population: int | None,
+    generations: int | None,
+    out_path: str | None,
+    as_json: bool,
+) -> None:
+    """Allocate every task of MISSION (default: the bundled Laugui example) and write the plan."""
+    from uavmrta.mission import load_mission
+    from uavmrta.planning.instance import load_instance
+    from uavmrta.planning.interrupt import stop_on_interrupt
+    from uavmrta.planning.mission_problem import problem_from_mission
+    from uavmrta.planning.planner import plan_problem
+    from uavmrta.planning.solvers import DEFAULT_SOLVER, SOLVERS
+
+    solver = solver or DEFAULT_SOLVER
+    if solver not in SOLVERS:
+        raise click.UsageError(
+            f"unknown solver {solver!r}; choose from {', '.join(sorted(SOLVERS))}"
+        )
+    if mission and instance:
+        raise click.UsageError("give a MISSION or --instance FILE, not both")
+    params: dict[str, Any] = {}
+    if population is not None:
+        params["population"] = population
+    if generations is not None:
+        params["generations"] = generations
+    if params and not solver.startswith("ga"):
+        raise click.UsageError("--population and --generations apply to the GA solvers only")
+
+    loaded = None
+    costs = None
+    if instance:
+        problem = load_instance(instance)
+        if objective:
+            problem = problem.with_objective(objective)  # type: ignore[arg-type]
+    else:
+        loaded = load_mission(mission_path(mission))
+        problem, costs = problem_from_mission(loaded, objective=objective)  # type: ignore[arg-type]
+
+    label = f"{solver} {problem.objective}"
+    try:
+        with (
+            stop_on_interrupt(lambda line: err.print(line, soft_wrap=True)) as stop,
+            solver_progress(label, enabled=not as_json and err.is_terminal) as progress,
+        ):
+            result = plan_problem(
+                problem,
+                solver=solver,
+                seed=seed,
+                time_limit=time_limit,
+                progress=progress,
+                stop=stop,
+                mission=loaded,
+                costs=costs,
+                instance=instance,
+                **params,
+            )
+    except ValueError as exc:  # a solver refusing the problem (brute force on a large one)
+        raise click.UsageError(str(exc)) from None
+    except KeyboardInterrupt:  # Ctrl-C twice, or once before the solver had any plan
+        err.print("aborted: no plan written")
+        sys.exit(ExitCode.INTERRUPTED)
+    except InfeasibleError as exc:
+        if not stop.is_set():
+            raise
+        # Stopped before the search reached the budgets: not a verdict on the mission (exit 3).
+        err.print(f"interrupted: no plan within every budget found yet; {escape(str(exc))}")
+        sys.exit(ExitCode.INTERRUPTED)
+    path = result.save(out_path or f"{problem.name}-{problem.objective}.plan.json")
+    if as_json:
+        click.echo(result.dumps())
+    else:
+        print_plan(result)
+        out.print(f"plan written to [bold]{path}[/bold] (checked: every constraint holds)")
+    if stop.is_set():
+        if result.interrupted:
+            note = (
+                f"interrupted after {result.solver.run_time_s:.1f} s: "
+                "this is the best plan found so far, not the search's end"
+            )
+        else:  # Ctrl-C once the search had ended (checking its plan), or a deaf solver
+            note = (
+                f"interrupted, but {solver} had finished its search or cannot stop early: "
+                "this is its finished plan"
+            )
+        (err if as_json else out).print(note)
+        sys.exit(ExitCode.INTERRUPTED)
+
+
+def print_plan(plan: MissionPlan) -> None:
+    """Print a plan's table of robots (tasks, sites in order, cost, budget used) and its
+    objective."""
+    table = Table(title=f"{plan.name} - {plan.objective}", title_justify="left")
+    for column in ("robot", "tasks", "sites in order", "cost", "budget used"):
+        table.add_column(
+            column, justify="right" if column in ("tasks", "cost", "budget used") else "left"
+        )
+    for robot in plan.robots:
+        used = robot.budget_used
+        table.add_row(
+            robot.id,
+            str(robot.num_tasks),
+            " -> ".join(robot.sites) or "(stays at the depot)",
+            f"{robot.route_cost:g}",
+            "-" if used is None else f"{100 * used:.0f}%",
+        )
+    out.print(table)
+    out.print(
+        f"objective {plan.objective} = [bold]{plan.objective_value:g}[/bold] "
+        f"(total {plan.total_cost:g}, longest {plan.max_cost:g}); "
+        f"{plan.solver.name}, seed {plan.seed}, {plan.solver.run_time_s:.2f} s"
+    )

@@ -1,0 +1,58 @@
+"""``uavmrta simulate``: fly a mission plan in the batch simulator and write its logs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from rich.markup import escape
+from rich.table import Table
+
+from uavmrta.cli.common import err, out, plan_argument
+
+
+@click.command()
+@plan_argument()
+@click.option(
+    "--out", "out_dir", type=click.Path(file_okay=False), default="sim-out", show_default=True
+)
+@click.option(
+    "--seed", type=int, default=0, show_default=True, help="Seed of wind gusts and GPS noise."
+)
+@click.option(
+    "--wind",
+    nargs=2,
+    type=float,
+    metavar="SPEED DIR",
+    help="Steady wind: speed in m/s, direction it blows from in degrees (0 = from the north).",
+)
+def simulate(plan_path: str, out_dir: str, seed: int, wind: tuple[float, float] | None) -> None:
+    """Fly PLAN (a mission plan file) in the batch simulator and write its logs to --out."""
+    from uavmrta.planning.mission_plan import MissionPlan
+    from uavmrta.sim.dynamics import GustParams
+    from uavmrta.sim.simulator import simulate_plan, write_outputs
+
+    plan, _ = MissionPlan.load_flyable(plan_path, "flown")
+    gusts = None if wind is None else GustParams.steady(*wind)
+    with err.status("flying the plan..."):
+        result = simulate_plan(plan, seed=seed, wind=gusts)
+    written = write_outputs(result, out_dir)
+    summary = result.summary
+    table = Table(title=f"simulation of {plan_path}", title_justify="left")
+    for column in ("robot", "status", "tasks", "flight time s", "energy Wh", "planned cost"):
+        table.add_column(column, justify="left" if column in ("robot", "status") else "right")
+    for robot, entry in summary["robots"].items():
+        table.add_row(
+            robot,
+            entry["status"],
+            str(entry["tasks_performed"]),
+            f"{entry['flight_time_s']:.1f}",
+            f"{entry['energy_wh']:.2f}",
+            f"{entry['planned_cost']:g}",
+        )
+    out.print(table)
+    out.print(
+        f"tasks performed {summary['tasks_performed']}/{summary['tasks_planned']}; "
+        f"minimum separation {summary['min_separation_m']:.1f} m; logs in {escape(str(Path(out_dir)))} "
+        f"({', '.join(sorted(written))})"
+    )

@@ -1,0 +1,645 @@
+"""MissionPlan: the plan file (JSON, ``"format": "uavmrta-plan"``, version 1) as a typed value.
+
+It is what every layer above planning reads: the solution (routes and assignment), per robot
+the sites in order with the tasks done at each, every leg's cost and Dijkstra cell path, the
+route cost and the share of the budget used; how it was found (solver, settings, seed, run
+time); and for a mission plan the whole mission, so that the simulator, the fleet and the
+exporters need no other file. docs/plan-format.md describes each key.
+
+A file is read once: `MissionPlan.load` parses every field it uses (a malformed one is a
+`PlanError` naming it), rebuilds the embedded mission and verifies the plan against it with
+the independent checker (`uavmrta.planning.verify`), so no later layer meets a dict or an
+unchecked plan.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import re
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, cast
+
+from uavmrta.costs import SiteCosts
+from uavmrta.errors import PlanError
+from uavmrta.mission.load import mission_from_document
+from uavmrta.mission.model import Cell, Mission
+from uavmrta.planning.checker import CheckReport
+from uavmrta.planning.plan import Plan, objective_value
+from uavmrta.planning.problem import OBJECTIVES, Objective, ProblemData
+from uavmrta.planning.solvers.base import SolveResult
+
+FORMAT = "uavmrta-plan"
+VERSION = 1
+
+
+@dataclass(frozen=True)
+class Stop:
+    """One site a robot visits and the tasks it performs there.
+
+    Attributes:
+        site: the site's index (the depot is 0 and is never a stop).
+        site_id: the site's id in the mission.
+        tasks: indices of the tasks done at this stop.
+        measurements: their measurement ids, in the same order.
+    """
+
+    site: int
+    site_id: str
+    tasks: tuple[int, ...]
+    measurements: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One leg of a tour, from site ``origin`` to site ``target``.
+
+    Attributes:
+        origin, target: site indices (0: the depot).
+        cost: c(origin, target, k) in the mission's cost units.
+        cells: the Dijkstra path as (x, y) grid cells, both ends included (empty for an
+            instance plan, which has no map).
+    """
+
+    origin: int
+    target: int
+    cost: float
+    cells: tuple[Cell, ...] = ()
+
+
+@dataclass(frozen=True)
+class RobotPlan:
+    """What one robot does: its stops in order, the legs between them and what they cost.
+
+    Attributes:
+        id: the robot's id; index: its index k in the mission.
+        sites: the ids of the sites it visits, in order.
+        stops: per visited site, the tasks done there.
+        legs: depot -> first stop -> ... -> depot (empty when it stays at the depot).
+        route_cost: the tour's cost; budget: B_k (None: no budget); budget_used: route_cost /
+            B_k (None: no budget).
+    """
+
+    id: str
+    index: int
+    sites: tuple[str, ...]
+    stops: tuple[Stop, ...]
+    legs: tuple[Leg, ...]
+    route_cost: float
+    budget: float | None
+    budget_used: float | None
+
+    @property
+    def flies(self) -> bool:
+        """Whether the robot leaves the depot."""
+        return bool(self.stops)
+
+    @property
+    def num_tasks(self) -> int:
+        """Return how many tasks the robot performs."""
+        return sum(len(stop.tasks) for stop in self.stops)
+
+
+@dataclass(frozen=True)
+class PlannedTask:
+    """A task j = (site, measurement) of the plan, by site index and measurement id."""
+
+    site: int
+    measurement: str
+
+
+@dataclass(frozen=True)
+class SolverRun:
+    """How a plan was found: the solver, every setting it used, its run time and statistics."""
+
+    name: str
+    params: Mapping[str, Any]
+    run_time_s: float
+    stats: Mapping[str, Any]
+
+
+@dataclass(frozen=True, eq=False)
+class MissionPlan:
+    """A plan file as a value. Two plans are equal when their files are.
+
+    Attributes:
+        name: the mission's (or instance's) name; objective: "minsum" or "minmax".
+        objective_value: C_1 (sum of route costs) or C_2 (the longest route).
+        total_cost, max_cost: both objectives of this plan.
+        solution: the routes (site indices, depot left out) and the assignment of tasks.
+        robots: per robot, its stops, legs and costs.
+        sites: site ids by index; tasks: every task of the problem, site by site.
+        solver: how it was found; seed: the random seed (same seed, same plan).
+        mission: the mission planned (None for a precomputed-cost instance plan).
+        mission_source, mission_sha256: the file it was planned from and its SHA-256.
+        instance: the instance file of an instance plan.
+        checked: whether the independent checker passed this plan (against its mission, or
+            the instance it was planned or checked against).
+    """
+
+    name: str
+    objective: Objective
+    objective_value: float
+    total_cost: float
+    max_cost: float
+    solution: Plan
+    robots: tuple[RobotPlan, ...]
+    sites: tuple[str, ...]
+    tasks: tuple[PlannedTask, ...]
+    solver: SolverRun
+    seed: int | None
+    mission: Mission | None = None
+    mission_source: str | None = None
+    mission_sha256: str | None = None
+    instance: str | None = None
+    checked: bool = False
+
+    @classmethod
+    def from_solution(
+        cls,
+        problem: ProblemData,
+        result: SolveResult,
+        report: CheckReport,
+        *,
+        seed: int | None,
+        mission: Mission | None = None,
+        costs: SiteCosts | None = None,
+        instance: str | None = None,
+    ) -> MissionPlan:
+        """Return the plan of a solver's result that passed the checker (``report.ok``).
+
+        ``costs`` gives every leg its Dijkstra cell path (a mission plan); without it legs
+        carry costs only (an instance plan).
+        """
+        if not report.ok:
+            raise ValueError("only a plan that passed the checker becomes a MissionPlan")
+        plan = result.plan
+        robots = []
+        for k, route in enumerate(plan.routes):
+            stops = []
+            for site in route:
+                tasks = tuple(t for t in plan.tasks_of(k) if problem.task_site[t] == site)
+                stops.append(
+                    Stop(
+                        site,
+                        problem.site_ids[site],
+                        tasks,
+                        tuple(problem.measurement_ids[problem.task_measurement[t]] for t in tasks),
+                    )
+                )
+            visits = [0, *route, 0] if route else []
+            legs = tuple(
+                Leg(
+                    a,
+                    b,
+                    float(problem.cost[k, a, b]),
+                    tuple(costs.path(k, a, b)) if costs is not None else (),
+                )
+                for a, b in itertools.pairwise(visits)
+            )
+            budget = float(problem.budget[k])
+            finite = math.isfinite(budget)
+            robots.append(
+                RobotPlan(
+                    id=problem.robot_ids[k],
+                    index=k,
+                    sites=tuple(problem.site_ids[i] for i in route),
+                    stops=tuple(stops),
+                    legs=legs,
+                    route_cost=report.route_costs[k],
+                    budget=budget if finite else None,
+                    budget_used=report.route_costs[k] / budget if finite else None,
+                )
+            )
+        return cls(
+            name=problem.name,
+            objective=problem.objective,
+            objective_value=report.objective_value,
+            total_cost=float(sum(report.route_costs)),
+            max_cost=float(max(report.route_costs)),
+            solution=plan,
+            robots=tuple(robots),
+            sites=tuple(problem.site_ids),
+            tasks=tuple(
+                PlannedTask(
+                    int(problem.task_site[t]),
+                    problem.measurement_ids[problem.task_measurement[t]],
+                )
+                for t in range(problem.num_tasks)
+            ),
+            solver=SolverRun(  # as JSON gives them back, so a saved plan loads equal
+                result.solver,
+                _as_json(dict(result.params)),
+                result.run_time_s,
+                _as_json({k: v for k, v in result.stats.items() if k != "best_by_generation"}),
+            ),
+            seed=seed,
+            mission=mission,
+            mission_source=mission.source if mission is not None else None,
+            mission_sha256=mission.sha256 if mission is not None else None,
+            instance=instance,
+            checked=True,
+        )
+
+    # --- reading and writing ------------------------------------------------------------------
+
+    @classmethod
+    def load(
+        cls,
+        path: str | Path,
+        *,
+        mission: Mission | None = None,
+        instance: ProblemData | None = None,
+        verify: bool = True,
+    ) -> MissionPlan:
+        """Return the plan a file holds, verified; `PlanError` naming what is wrong.
+
+        The plan is verified against ``instance``, else ``mission``, else the mission it
+        embeds: every constraint, claimed cost and cell path (`uavmrta.planning.verify`); a
+        violation is a `PlanError` listing them. ``verify=False`` only parses (``uavmrta
+        check`` verifies itself, to list the violations rather than fail on them).
+        """
+        plan = cls.from_document(_read_json(path), source=str(path))
+        return plan.verified(source=str(path), mission=mission, instance=instance) if verify else plan
+
+    def verified(
+        self,
+        *,
+        source: str = "<plan>",
+        mission: Mission | None = None,
+        instance: ProblemData | None = None,
+    ) -> MissionPlan:
+        """Return this plan marked checked once it passes `verify_plan` against ``instance``,
+        else ``mission``, else its own mission; `PlanError` listing every violation."""
+        from uavmrta.planning.verify import verify_plan
+
+        verdict = verify_plan(self, source=source, mission=mission, instance=instance)
+        if verdict.violations:
+            raise PlanError(
+                "does not match its mission: " + "; ".join(verdict.violations), location=source
+            )
+        return replace(self, checked=True)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the plan file (UTF-8 JSON) atomically: a reader never sees half a file."""
+        target = Path(path)
+        text = self.dumps() + "\n"
+        fd, temporary = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or Path(".")
+        )
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as stream:
+                stream.write(text)
+            os.replace(temporary, target)
+        except BaseException:
+            Path(temporary).unlink(missing_ok=True)
+            raise
+        return target
+
+    def dumps(self) -> str:
+        """Return the plan file's text: indented JSON, arrays of plain values on one line."""
+        text = json.dumps(self.to_document(), indent=1)
+        return _FLAT_ARRAY.sub(
+            lambda m: "[" + ", ".join(re.findall(_TOKEN, m.group(1))) + "]", text
+        )
+
+    def to_document(self) -> dict[str, Any]:
+        """Return the plan file's JSON document (docs/plan-format.md)."""
+        document: dict[str, Any] = {
+            "format": FORMAT,
+            "version": VERSION,
+            "name": self.name,
+            "objective": self.objective,
+            "objective_value": self.objective_value,
+            "total_cost": self.total_cost,
+            "max_cost": self.max_cost,
+            "routes": [list(r) for r in self.solution.routes],
+            "assignment": list(self.solution.assignment),
+            "robots": [_robot_document(r, cells=self.mission is not None) for r in self.robots],
+            "sites": list(self.sites),
+            "tasks": [{"site": t.site, "measurement": t.measurement} for t in self.tasks],
+            "solver": {
+                "name": self.solver.name,
+                "params": dict(self.solver.params),
+                "run_time_s": self.solver.run_time_s,
+                "stats": dict(self.solver.stats),
+            },
+            "seed": self.seed,
+            "checked": self.checked,
+        }
+        if self.mission is not None:
+            document["mission"] = self.mission.to_document()
+            document["mission_source"] = self.mission_source
+            document["mission_sha256"] = self.mission_sha256
+        if self.instance is not None:
+            document["instance"] = self.instance
+        return document
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, MissionPlan):
+            return NotImplemented
+        return self.to_document() == other.to_document()
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @classmethod
+    def from_document(cls, document: object, *, source: str = "<plan>") -> MissionPlan:
+        """Return the plan of a parsed JSON document; `PlanError` naming a malformed field.
+
+        Only types and signs are checked here: whether an index names a robot or a site of the
+        mission, and every constraint, is `uavmrta.planning.verify`'s.
+        """
+        if not isinstance(document, dict):
+            raise PlanError("a plan file is a JSON object", location=source)
+        if document.get("format", FORMAT) != FORMAT:
+            raise PlanError(
+                f"not a plan file (format {document.get('format')!r})", location=source
+            )
+        if document.get("version", VERSION) != VERSION:
+            raise PlanError(
+                f"plan format version {document.get('version')!r} is not {VERSION}",
+                location=source,
+            )
+        read = _Reader(source)
+        routes, assignment = document.get("routes"), document.get("assignment")
+        if not _int_lists(routes):
+            read.fail("routes", "must be a list of lists of site indices")
+        if not isinstance(assignment, list) or not all(_is_int(k) for k in assignment):
+            read.fail("assignment", "must be a list of robot indices")
+        robots_doc = document.get("robots", [])
+        if not isinstance(robots_doc, list):
+            read.fail("robots", "must be a list of objects")
+        robots = tuple(read.robot(f"robots[{k}]", e) for k, e in enumerate(robots_doc))
+        tasks_doc = document.get("tasks", [])
+        if not isinstance(tasks_doc, list):
+            read.fail("tasks", "must be a list of {site, measurement} objects")
+        solver_doc = document.get("solver", {})
+        if not isinstance(solver_doc, dict):
+            read.fail("solver", "must be an object")
+        mission_doc = document.get("mission")
+        mission = (
+            mission_from_document(mission_doc, source=source)
+            if isinstance(mission_doc, dict)
+            else None
+        )
+        objective = document.get("objective", mission.objective if mission else "minsum")
+        if objective not in OBJECTIVES:
+            read.fail("objective", f"must be one of {', '.join(OBJECTIVES)}")
+        solution = Plan.of(cast(list[list[int]], routes), cast(list[int], assignment))
+        costs = [r.route_cost for r in robots]
+        claimed = document.get("objective_value")
+        return cls(
+            name=read.string("name", document.get("name", "plan")),
+            objective=cast(Objective, objective),
+            objective_value=(
+                objective_value(cast(Objective, objective), costs)
+                if claimed is None
+                else read.number("objective_value", claimed)
+            ),
+            total_cost=read.number("total_cost", document.get("total_cost", sum(costs))),
+            max_cost=read.number("max_cost", document.get("max_cost", max(costs, default=0.0))),
+            solution=solution,
+            robots=robots,
+            sites=read.strings("sites", document.get("sites", [])),
+            tasks=tuple(read.task(f"tasks[{n}]", t) for n, t in enumerate(tasks_doc)),
+            solver=SolverRun(
+                name=read.string("solver.name", solver_doc.get("name", "unknown")),
+                params=read.mapping("solver.params", solver_doc.get("params", {})),
+                run_time_s=read.number("solver.run_time_s", solver_doc.get("run_time_s", 0.0)),
+                stats=read.mapping("solver.stats", solver_doc.get("stats", {})),
+            ),
+            seed=read.optional_int("seed", document.get("seed")),
+            mission=mission,
+            mission_source=read.optional_string("mission_source", document.get("mission_source")),
+            mission_sha256=read.optional_string("mission_sha256", document.get("mission_sha256")),
+            instance=read.optional_string("instance", document.get("instance")),
+            checked=False,
+        )
+
+    @classmethod
+    def load_flyable(cls, path: str | Path, action: str = "flown") -> tuple[MissionPlan, Mission]:
+        """Return a mission plan and its mission, verified: what ``simulate``, ``fleet``,
+        ``export`` and ``supervise`` read. `PlanError` for an instance plan (``only mission
+        plans can be {action}``), a malformed file or a plan that breaks its mission."""
+        plan = cls.load(path, verify=False)
+        mission = plan.require_mission(action, source=str(path))
+        return plan.verified(source=str(path)), mission
+
+    # --- what the layers above ask of a plan --------------------------------------------------
+
+    def require_mission(self, action: str, *, source: str = "<plan>") -> Mission:
+        """Return the embedded mission; `PlanError` (``only mission plans can be {action}``)
+        for an instance plan, which has no map to fly or export."""
+        if self.mission is None:
+            raise PlanError(
+                f"embeds no mission: only mission plans can be {action}",
+                item="mission",
+                location=source,
+            )
+        return self.mission
+
+    @property
+    def flying_robots(self) -> tuple[RobotPlan, ...]:
+        """Return the robots that leave the depot, in robot order."""
+        return tuple(r for r in self.robots if r.flies)
+
+    @property
+    def num_tasks(self) -> int:
+        """Return the number of tasks of the problem."""
+        return len(self.solution.assignment)
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether the solver was stopped early (Ctrl-C): the plan is its best so far, valid,
+        but not the search's end."""
+        return bool(self.solver.stats.get("interrupted", False))
+
+
+def _robot_document(robot: RobotPlan, *, cells: bool) -> dict[str, Any]:
+    legs = []
+    for leg in robot.legs:
+        entry: dict[str, Any] = {"from": leg.origin, "to": leg.target, "cost": leg.cost}
+        if cells:
+            entry["cells"] = [list(c) for c in leg.cells]
+        legs.append(entry)
+    return {
+        "id": robot.id,
+        "index": robot.index,
+        "sites": list(robot.sites),
+        "stops": [
+            {
+                "site": s.site,
+                "site_id": s.site_id,
+                "tasks": list(s.tasks),
+                "measurements": list(s.measurements),
+            }
+            for s in robot.stops
+        ],
+        "legs": legs,
+        "route_cost": robot.route_cost,
+        "budget": robot.budget,
+        "budget_used": robot.budget_used,
+    }
+
+
+def _as_json(value: dict[str, Any]) -> dict[str, Any]:
+    return cast(dict[str, Any], json.loads(json.dumps(value)))
+
+
+def _read_json(path: str | Path) -> object:
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PlanError(f"cannot read plan file: {exc}", location=source) from exc
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise PlanError(f"not valid JSON: {exc.msg}", location=f"{source}:{exc.lineno}") from None
+    except RecursionError:
+        raise PlanError("nested too deeply to be a plan file", location=source) from None
+
+
+_TOKEN = r'(?:"[^",\\\n]*"|[-\w.+]+)'
+_FLAT_ARRAY = re.compile(rf"\[\s*({_TOKEN}(?:\s*,\s*{_TOKEN})*)\s*\]")
+
+
+class _Reader:
+    """Typed reads of a plan document's fields; each failure is a `PlanError` naming the item."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, item: str, message: str) -> Any:
+        raise PlanError(message, item=item, location=self.source)
+
+    def number(self, item: str, value: object) -> float:
+        if not _is_number(value):
+            self.fail(item, "must be a number")
+        return float(cast(float, value))
+
+    def optional_number(self, item: str, value: object) -> float | None:
+        return None if value is None else self.number(item, value)
+
+    def index(self, item: str, value: object, what: str) -> int:
+        if not _is_index(value):
+            self.fail(item, f"must be a {what} index")
+        return cast(int, value)
+
+    def optional_int(self, item: str, value: object) -> int | None:
+        if value is not None and not _is_int(value):
+            self.fail(item, "must be an integer or null")
+        return cast(int | None, value)
+
+    def string(self, item: str, value: object) -> str:
+        if not isinstance(value, str):
+            self.fail(item, "must be a string")
+        return cast(str, value)
+
+    def optional_string(self, item: str, value: object) -> str | None:
+        return None if value is None else self.string(item, value)
+
+    def strings(self, item: str, value: object) -> tuple[str, ...]:
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            self.fail(item, "must be a list of strings")
+        return tuple(cast(list[str], value))
+
+    def mapping(self, item: str, value: object) -> Mapping[str, Any]:
+        if not isinstance(value, dict):
+            self.fail(item, "must be an object")
+        return cast(dict[str, Any], value)
+
+    def task(self, item: str, value: object) -> PlannedTask:
+        if not isinstance(value, dict):
+            self.fail(item, "must be a {site, measurement} object")
+        entry = cast(dict[str, Any], value)
+        return PlannedTask(
+            self.index(f"{item}.site", entry.get("site"), "site"),
+            self.string(f"{item}.measurement", entry.get("measurement")),
+        )
+
+    def robot(self, item: str, value: object) -> RobotPlan:
+        if not isinstance(value, dict):
+            self.fail(item, "must be an object")
+        entry = cast(dict[str, Any], value)
+        index = self.index(f"{item}.index", entry.get("index"), "robot")
+        legs_doc = entry.get("legs", [])
+        if not isinstance(legs_doc, list):
+            self.fail(f"{item}.legs", "must be a list of legs")
+        stops_doc = entry.get("stops", [])
+        if not isinstance(stops_doc, list):
+            self.fail(f"{item}.stops", "must be a list of stops")
+        legs = tuple(self.leg(f"{item}.legs[{n}]", leg) for n, leg in enumerate(legs_doc))
+        return RobotPlan(
+            id=self.string(f"{item}.id", entry.get("id", f"r{index}")),
+            index=index,
+            sites=self.strings(f"{item}.sites", entry.get("sites", [])),
+            stops=tuple(self.stop(f"{item}.stops[{n}]", s) for n, s in enumerate(stops_doc)),
+            legs=legs,
+            route_cost=self.number(
+                f"{item}.route_cost", entry.get("route_cost", sum(leg.cost for leg in legs))
+            ),
+            budget=self.optional_number(f"{item}.budget", entry.get("budget")),
+            budget_used=self.optional_number(f"{item}.budget_used", entry.get("budget_used")),
+        )
+
+    def leg(self, item: str, value: object) -> Leg:
+        if not isinstance(value, dict) or not (
+            _is_index(value.get("from")) and _is_index(value.get("to")) and _is_number(value.get("cost"))
+        ):
+            self.fail(item, "must be an object with site indices 'from', 'to' and a number 'cost'")
+        entry = cast(dict[str, Any], value)
+        cells = entry.get("cells", [])
+        if not isinstance(cells, list) or not all(
+            isinstance(c, list) and len(c) == 2 and all(_is_int(v) for v in c) for c in cells
+        ):
+            self.fail(f"{item}.cells", "must be a list of [x, y] cells")
+        return Leg(
+            entry["from"], entry["to"], float(entry["cost"]), tuple((c[0], c[1]) for c in cells)
+        )
+
+    def stop(self, item: str, value: object) -> Stop:
+        if not isinstance(value, dict):
+            self.fail(item, "must be an object with 'site', 'tasks' and 'measurements'")
+        entry = cast(dict[str, Any], value)
+        site = self.index(f"{item}.site", entry.get("site"), "site")
+        tasks = entry.get("tasks", [])
+        if not isinstance(tasks, list) or not all(_is_index(t) for t in tasks):
+            self.fail(f"{item}.tasks", "must be a list of task indices")
+        measurements = self.strings(f"{item}.measurements", entry.get("measurements", []))
+        if len(measurements) != len(tasks):
+            self.fail(f"{item}.measurements", "must name one measurement per task")
+        return Stop(
+            site,
+            self.string(f"{item}.site_id", entry.get("site_id", str(site))),
+            tuple(tasks),
+            measurements,
+        )
+
+
+def _is_index(value: object) -> bool:
+    return _is_int(value) and cast(int, value) >= 0
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: object) -> bool:
+    return (
+        isinstance(value, int | float)
+        and not isinstance(value, bool)
+        and math.isfinite(cast(float, value))
+    )
+
+
+def _int_lists(value: object) -> bool:
+    return isinstance(value, list) and all(
+        isinstance(r, list) and all(_is_int(i) for i in r) for r in value
+    )
+
