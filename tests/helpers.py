@@ -7,10 +7,12 @@ tree comes first on the path, not necessarily this folder's.
 from __future__ import annotations
 
 import sys
+import textwrap
 
 import numpy as np
 import pytest
 
+from uavmrta.mission import Mission, parse_mission
 from uavmrta.planning.problem import ProblemData
 
 
@@ -69,3 +71,42 @@ def run_cli(
         code = int(exc.code or 0)
     captured = capsys.readouterr()
     return code, captured.out, captured.err
+
+
+TINY = """
+version: 1
+name: tiny
+map:
+  cell_size: 10
+  connectivity: {connectivity}
+  georef: {{latitude: 49.0, longitude: 0.1}}
+  rows: |
+{rows}
+measurements:
+  - {{id: m1}}
+  - {{id: m2}}
+sites:
+{sites}
+robots:
+{robots}
+"""
+
+
+def tiny_mission(
+    rows: str,
+    sites: list[str],
+    robots: list[str],
+    connectivity: int = 4,
+    extra: str = "",
+) -> Mission:
+    """Return a mission from a text grid, site lines and robot lines (YAML flow mappings)."""
+    text = (
+        TINY.format(
+            connectivity=connectivity,
+            rows=textwrap.indent(textwrap.dedent(rows).strip("\n"), "    "),
+            sites="\n".join(f"  - {s}" for s in sites),
+            robots="\n".join(f"  - {r}" for r in robots),
+        )
+        + extra
+    )
+    return parse_mission(text, source="tiny.yaml")

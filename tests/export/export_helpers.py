@@ -1,19 +1,13 @@
-"""Helpers of the export tests: the golden plan of the bundled example, a tiny plan with
-circular obstacles, the grid's geodetic box, site positions, JSON comparison.
-
-Not a conftest.py: other test folders import the root conftest by the name ``conftest``.
-"""
+"""Helpers of the export tests: the golden plan's path, a tiny mission with circular obstacles,
+the grid's geodetic box, site positions, JSON comparison. The fixtures are in conftest.py."""
 
 from __future__ import annotations
 
-import functools
 import math
 from pathlib import Path
 from typing import Any
 
-from uavmrta.export import ExportSource, load_export_source
-from uavmrta.mission import parse_mission
-from uavmrta.planning.planner import plan_mission
+from uavmrta.export import ExportSource
 
 GOLDEN = Path(__file__).parent / "golden"
 GOLDEN_PLAN = GOLDEN / "laugui-minmax.plan.json"
@@ -39,24 +33,6 @@ robots:
   - {id: r2, sensors: [m2]}
   - {id: r3, sensors: [m2], speed: 4}
 """
-
-
-@functools.cache
-def laugui_source() -> ExportSource:
-    """Return the golden MinMax plan of the bundled example, read for export."""
-    return load_export_source(GOLDEN_PLAN)
-
-
-def circles_plan(path: Path) -> Path:
-    """Write a plan of a 12 x 10 mission with two circular obstacles; return its path."""
-    mission = parse_mission(CIRCLES_MISSION, source="circles.yaml")
-    plan_mission(mission, objective="minmax", seed=0).save(path)
-    return path
-
-
-def circles_source(folder: Path) -> ExportSource:
-    """Return the circles mission's plan, written into ``folder``, read for export."""
-    return load_export_source(circles_plan(folder / "circles.plan.json"))
 
 
 def grid_box(source: ExportSource) -> tuple[float, float, float, float]:

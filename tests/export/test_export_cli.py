@@ -5,17 +5,10 @@ from __future__ import annotations
 import json
 import os
 
-import export_helpers
 import pytest
 from export_helpers import GOLDEN_PLAN
 
 from helpers import run_cli as run
-from uavmrta.export import ExportSource
-
-
-@pytest.fixture(scope="module")
-def circles_source(tmp_path_factory: pytest.TempPathFactory) -> ExportSource:
-    return export_helpers.circles_source(tmp_path_factory.mktemp("circles"))
 
 
 def test_each_format_is_written(monkeypatch, capsys, tmp_path):

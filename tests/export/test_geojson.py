@@ -4,24 +4,12 @@ from __future__ import annotations
 
 import json
 
-import export_helpers
 import geojson
 import numpy as np
-import pytest
 from export_helpers import assert_close, grid_box, site_lat_lon
 
-from uavmrta.export import ExportSource, plan_feature_collection, write_geojson
+from uavmrta.export import plan_feature_collection, write_geojson
 from uavmrta.mission.geo import haversine_m
-
-
-@pytest.fixture(scope="module")
-def laugui_source() -> ExportSource:
-    return export_helpers.laugui_source()
-
-
-@pytest.fixture(scope="module")
-def circles_source(tmp_path_factory: pytest.TempPathFactory) -> ExportSource:
-    return export_helpers.circles_source(tmp_path_factory.mktemp("circles"))
 
 
 def signed_area(ring: list[list[float]]) -> float:

@@ -12,18 +12,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import export_helpers
-import pytest
 from export_helpers import GOLDEN, assert_close
 
-from uavmrta.export import ExportSource, write_geojson, write_qgc_plans, write_wpl_files
+from uavmrta.export import write_geojson, write_qgc_plans, write_wpl_files
 
 REGENERATE = os.environ.get("UAVMRTA_REGEN_GOLDEN") == "1"
-
-
-@pytest.fixture(scope="module")
-def laugui_source() -> ExportSource:
-    return export_helpers.laugui_source()
 
 
 def _compare_dir(written: list[Path], golden_dir: Path, parse: Callable[[str], Any]) -> None:

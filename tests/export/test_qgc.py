@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import json
 
-import export_helpers
 import numpy as np
-import pytest
 from export_helpers import grid_box, site_lat_lon
 
-from uavmrta.export import ExportSource, mission_items, write_qgc_plans
+from uavmrta.export import mission_items, write_qgc_plans
 from uavmrta.export.source import (
     MAV_CMD_NAV_LOITER_TURNS,
     MAV_CMD_NAV_RETURN_TO_LAUNCH,
@@ -17,16 +15,6 @@ from uavmrta.export.source import (
     MAV_CMD_NAV_WAYPOINT,
 )
 from uavmrta.mission.geo import haversine_m
-
-
-@pytest.fixture(scope="module")
-def laugui_source() -> ExportSource:
-    return export_helpers.laugui_source()
-
-
-@pytest.fixture(scope="module")
-def circles_source(tmp_path_factory: pytest.TempPathFactory) -> ExportSource:
-    return export_helpers.circles_source(tmp_path_factory.mktemp("circles"))
 
 
 def _plans(source, tmp_path):

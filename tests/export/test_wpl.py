@@ -2,21 +2,9 @@
 
 from __future__ import annotations
 
-import export_helpers
-import pytest
 from pymavlink import mavwp
 
-from uavmrta.export import ExportSource, mission_items, write_wpl_files
-
-
-@pytest.fixture(scope="module")
-def laugui_source() -> ExportSource:
-    return export_helpers.laugui_source()
-
-
-@pytest.fixture(scope="module")
-def circles_source(tmp_path_factory: pytest.TempPathFactory) -> ExportSource:
-    return export_helpers.circles_source(tmp_path_factory.mktemp("circles"))
+from uavmrta.export import mission_items, write_wpl_files
 
 
 def test_files_load_with_pymavlink(circles_source, laugui_source, tmp_path):

@@ -167,7 +167,7 @@ def test_times_are_whole_steps_without_float_drift(noisy: SimulationResult) -> N
 @pytest.fixture(scope="module")
 def shared_site_flight() -> SimulationResult:
     # Two robots, one site needing both their sensors: they arrive together, one must wait.
-    from conftest import tiny_mission
+    from helpers import tiny_mission
 
     mission = tiny_mission(
         "\n".join(["........"] * 8),
