@@ -49,10 +49,11 @@ calls its interrupt callback), as do the route model and solves without a limit.
 
 The modules: `solve` (`solve_milp`, the top-level solve), `params` (`MILPParams`), one per
 formulation, `arc` (the arc model, its GSEC separation and the repair of subtours) and
-`route_columns` (the route columns and Held-Karp), `rows` (the rows and columns both share, and
-the symmetry between identical robots), `warm_start` (the start plan), `rounds` (the rounds of
-HiGHS solves, root separation and cuts included) and `highs` (HiGHS instances and the model as
-HiGHS takes it).
+`route_columns` (the route columns and Held-Karp), `formulation` (the `Formulation` protocol both
+implement, all the rest sees of a model), `rows` (the rows and columns both share, and the
+symmetry between identical robots), `warm_start` (the start plan), `rounds` (the rounds of HiGHS
+solves, root separation and cuts included) and `highs` (HiGHS instances and the model as HiGHS
+takes it).
 """
 
 from uavmrta.planning.solvers.milp.params import MILPParams

@@ -52,7 +52,9 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -63,6 +65,7 @@ from uavmrta.planning.problem import ProblemData
 from uavmrta.planning.solvers.milp.rows import (
     _BUDGET_TOLERANCE,
     _assignment_columns,
+    _canonical,
     _each_task_once,
     _identical_groups,
     _Rows,
@@ -72,8 +75,8 @@ _PAIR_GSEC_MAX_SITES = 20
 
 
 @dataclass
-class _Model:
-    """Column layout of the MILP; arrays index columns of the HiGHS model."""
+class _ArcModel:
+    """Column layout of the arc model; arrays index columns of the HiGHS model."""
 
     arcs: list[NDArray[np.int64]]  # arcs[k]: (n, 2) site pairs (i, j) of robot k
     arc_col: list[NDArray[np.int64]]  # column of each arc
@@ -84,15 +87,61 @@ class _Model:
     assign_col: dict[tuple[int, int], int]  # (t, k) -> column of y[t, k]
     z_col: int | None
     num_cols: int
-    arc_costs: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    col_costs: NDArray[np.float64]  # cost of every arc, in cost_cols order
+    mtz: bool  # subtours eliminated by MTZ rows, not by GSECs
 
     @property
     def cost_cols(self) -> NDArray[np.int64]:
-        """Columns that carry a cost, in ``arc_costs`` order."""
+        """Columns that carry a cost, in ``col_costs`` order."""
         return np.concatenate(self.arc_col) if self.arc_col else np.zeros(0, np.int64)
 
+    # the Formulation protocol (formulation.py)
 
-def _layout(problem: ProblemData, mtz: bool) -> tuple[_Model, _Rows]:
+    @property
+    def highs_options(self) -> dict[str, Any]:
+        return {}
+
+    @property
+    def separates_lp(self) -> bool:
+        return not self.mtz
+
+    def continuous_columns(self) -> list[tuple[NDArray[np.int64], float, float]]:
+        """Return the MTZ order columns u[i, k], in [1, n_k] (none with GSECs)."""
+        return [
+            (cols, 1.0, max(1.0, float(len(nodes))))
+            for cols, nodes in zip(self.order_col, self.nodes, strict=True)
+        ]
+
+    def encode(self, problem: ProblemData, plan: Plan) -> NDArray[np.float64] | None:
+        return _start_vector(problem, self, plan)
+
+    def route_cost(self, problem: ProblemData, k: int, route: Sequence[int]) -> float:
+        """Return the route's own cost (its arcs)."""
+        return tour_cost(problem.cost[k], route)
+
+    def plan_and_cuts(
+        self, problem: ProblemData, value: NDArray[np.float64]
+    ) -> tuple[Plan | None, _Rows]:
+        """Return the plan of a solution without subtours; for one with subtours, its repair
+        (`_repair`, None when that breaks a budget or the model cannot take it as a start) and
+        the GSECs of its subtours, for every robot whose sites contain them."""
+        cycles = [] if self.mtz else _subtours(self, value)
+        if not cycles:
+            return _plan_of(problem, self, value), _Rows()
+        plan = _repair(problem, self, value)
+        if plan is not None:
+            # the next round's start: its insertions may have reordered the route
+            # costs of identical robots, and a plan the model cannot take is no start
+            plan = _canonical(problem, plan)
+            if self.encode(problem, plan) is None:
+                plan = None
+        return plan, _gsec_rows(self, [c for _, c in cycles])
+
+    def separate(self, value: NDArray[np.float64]) -> _Rows:
+        return _separate(self, value)
+
+
+def _arc_layout(problem: ProblemData, mtz: bool) -> tuple[_ArcModel, _Rows]:
     """Return the columns and the rows of the model of ``problem``."""
     robots = problem.num_robots
     col = 0
@@ -126,7 +175,7 @@ def _layout(problem: ProblemData, mtz: bool) -> tuple[_Model, _Rows]:
         order_col.append(np.arange(col, col + count, dtype=np.int64))
         col += count
     assign_col, z_col, col = _assignment_columns(problem, col)
-    model = _Model(
+    model = _ArcModel(
         arcs,
         arc_col,
         arc_lookup,
@@ -137,6 +186,7 @@ def _layout(problem: ProblemData, mtz: bool) -> tuple[_Model, _Rows]:
         z_col,
         col,
         np.concatenate(arc_costs) if arc_costs else np.zeros(0),
+        mtz,
     )
 
     rows = _Rows()
@@ -220,7 +270,7 @@ def _layout(problem: ProblemData, mtz: bool) -> tuple[_Model, _Rows]:
     return model, rows
 
 
-def _subtours(model: _Model, value: NDArray[np.float64]) -> list[tuple[int, list[int]]]:
+def _subtours(model: _ArcModel, value: NDArray[np.float64]) -> list[tuple[int, list[int]]]:
     """Return (robot, sites) of every cycle of the solution that misses the depot."""
     found = []
     for k, (pairs, cols) in enumerate(zip(model.arcs, model.arc_col, strict=True)):
@@ -244,7 +294,7 @@ def _subtours(model: _Model, value: NDArray[np.float64]) -> list[tuple[int, list
     return found
 
 
-def _gsec_rows(model: _Model, cycles: list[list[int]]) -> _Rows:
+def _gsec_rows(model: _ArcModel, cycles: list[list[int]]) -> _Rows:
     """Return the GSECs of each site set, for every robot whose sites contain it."""
     rows = _Rows()
     for cycle in cycles:
@@ -285,10 +335,10 @@ def _min_cut(
                 break
         if parent[sink] < 0 or flow >= enough:
             return flow, parent < 0
-        path, w = [], sink
-        while w != 0:
-            path.append((int(parent[w]), w))
-            w = int(parent[w])
+        path, node = [], sink
+        while node != 0:
+            path.append((int(parent[node]), node))
+            node = int(parent[node])
         push = min(residual[a, b] for a, b in path)
         for a, b in path:
             residual[a, b] -= push
@@ -296,7 +346,7 @@ def _min_cut(
         flow += push
 
 
-def _separate(model: _Model, value: NDArray[np.float64], tol: float = 1e-4) -> _Rows:
+def _separate(model: _ArcModel, value: NDArray[np.float64], tol: float = 1e-4) -> _Rows:
     """Return the GSECs (cut-set form: arcs into S >= v[m, k] for m in S) that an LP solution
     violates, one min cut from the depot to each visited site per robot."""
     rows = _Rows()
@@ -329,7 +379,7 @@ def _separate(model: _Model, value: NDArray[np.float64], tol: float = 1e-4) -> _
     return rows
 
 
-def _repair(problem: ProblemData, model: _Model, value: NDArray[np.float64]) -> Plan | None:
+def _repair(problem: ProblemData, model: _ArcModel, value: NDArray[np.float64]) -> Plan | None:
     """Return the plan of a solution with subtours: each robot's sites in one tour (cheapest
     insertion into its depot tour), or None when a repaired tour breaks a budget."""
     assignment = [-1] * problem.num_tasks
@@ -353,7 +403,7 @@ def _repair(problem: ProblemData, model: _Model, value: NDArray[np.float64]) -> 
     return plan if check_plan(problem, plan).ok else None
 
 
-def _depot_tour(model: _Model, k: int, value: NDArray[np.float64]) -> list[int]:
+def _depot_tour(model: _ArcModel, k: int, value: NDArray[np.float64]) -> list[int]:
     """Return robot k's route: its arcs followed from the depot."""
     chosen = model.arcs[k][value[model.arc_col[k]] > 0.5]
     successor = {int(a): int(b) for a, b in chosen.tolist()}
@@ -365,7 +415,7 @@ def _depot_tour(model: _Model, k: int, value: NDArray[np.float64]) -> list[int]:
     return route
 
 
-def _start_vector(problem: ProblemData, model: _Model, plan: Plan) -> NDArray[np.float64] | None:
+def _start_vector(problem: ProblemData, model: _ArcModel, plan: Plan) -> NDArray[np.float64] | None:
     """Return the column values of ``plan`` in the model's layout, or None when the model has
     no room for it: an arc it lacks (a site without a task the robot can do), a task given
     to a robot without its sensor, or a route over its budget beyond `_BUDGET_TOLERANCE`."""
@@ -397,7 +447,7 @@ def _start_vector(problem: ProblemData, model: _Model, plan: Plan) -> NDArray[np
     return value
 
 
-def _plan_of(problem: ProblemData, model: _Model, value: NDArray[np.float64]) -> Plan:
+def _plan_of(problem: ProblemData, model: _ArcModel, value: NDArray[np.float64]) -> Plan:
     """Return the plan a subtour-free MILP solution encodes."""
     routes = [_depot_tour(model, k, value) for k in range(problem.num_robots)]
     assignment = [-1] * problem.num_tasks

@@ -17,8 +17,7 @@ import numpy as np
 
 from uavmrta.errors import MissingExtraError
 from uavmrta.planning.problem import ProblemData
-from uavmrta.planning.solvers.milp.arc import _Model
-from uavmrta.planning.solvers.milp.route_columns import _RouteModel
+from uavmrta.planning.solvers.milp.formulation import Formulation
 from uavmrta.planning.solvers.milp.rows import _Rows
 
 
@@ -73,7 +72,7 @@ def _highs(highspy: Any, stop: threading.Event | None, threads: int, deadline: f
 
 
 def _hlp(
-    highspy: Any, model: _Model | _RouteModel, rows: _Rows, problem: ProblemData
+    highspy: Any, model: Formulation, rows: _Rows, problem: ProblemData
 ) -> tuple[Any, dict[str, Any]]:
     """Return the HighsLp of the model, and its plain arrays (a child job's, `HighsProcess`:
     reading them back from the HighsLp, as lists, would take 0.1 s on 100 sites)."""
@@ -81,9 +80,9 @@ def _hlp(
     col_lower = np.zeros(model.num_cols)
     col_upper = np.ones(model.num_cols)
     integer = np.ones(model.num_cols, dtype=np.int8)  # 1: integer, 0: continuous
-    for k, cols in enumerate(getattr(model, "order_col", [])):
-        col_lower[cols] = 1.0
-        col_upper[cols] = max(1.0, float(len(model.nodes[k])))
+    for cols, lower, upper in model.continuous_columns():
+        col_lower[cols] = lower
+        col_upper[cols] = upper
         integer[cols] = 0
     if model.z_col is not None:
         # z is at least every task's cheapest round trip: a free bound for the LP
@@ -94,7 +93,7 @@ def _hlp(
         integer[model.z_col] = 0
         col_cost[model.z_col] = 1.0
     else:
-        col_cost[model.cost_cols] = model.arc_costs
+        col_cost[model.cost_cols] = model.col_costs
     matrix = rows.csr(model.num_cols).tocsc()
     arrays = {
         "num_col": model.num_cols,

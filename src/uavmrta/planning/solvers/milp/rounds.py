@@ -18,19 +18,10 @@ from numpy.typing import NDArray
 from uavmrta.planning.highs_process import HighsProcess, HighsProcessError
 from uavmrta.planning.plan import Plan, plan_key, tour_cost
 from uavmrta.planning.problem import ProblemData
-from uavmrta.planning.solvers.milp.arc import (
-    _gsec_rows,
-    _Model,
-    _plan_of,
-    _repair,
-    _separate,
-    _subtours,
-)
+from uavmrta.planning.solvers.milp.formulation import Formulation
 from uavmrta.planning.solvers.milp.highs import _highs
 from uavmrta.planning.solvers.milp.params import MILPParams
-from uavmrta.planning.solvers.milp.route_columns import _RouteModel
-from uavmrta.planning.solvers.milp.rows import _canonical, _Rows
-from uavmrta.planning.solvers.milp.warm_start import _start_values
+from uavmrta.planning.solvers.milp.rows import _Rows
 
 log = logging.getLogger(__name__)
 
@@ -65,13 +56,14 @@ class _Outcome:
 
 
 class _Solver:
-    """Runs HiGHS on the model, adding GSECs until a solution has no subtour."""
+    """Runs HiGHS on the model, adding the cuts a solution violates (the arc model's GSECs of
+    its subtours) until a solution violates none."""
 
     def __init__(
         self,
         highspy: Any,
         problem: ProblemData,
-        model: _Model,
+        model: Formulation,
         lp: Any,
         params: MILPParams,
         seed: int,
@@ -129,28 +121,13 @@ class _Solver:
             )
             if value is None:
                 return _Outcome(best, word, bound, nodes, rounds, len(self.cuts.lower))
-            routes = isinstance(self.model, _RouteModel)
-            gsec = self.params.subtours == "gsec" and not routes
-            cycles = _subtours(self.model, value) if gsec else []  # type: ignore[arg-type]
-            if routes:
-                plan: Plan | None = self.model.decode(self.problem, value)  # type: ignore[attr-defined]
-            elif not cycles:
-                plan = _plan_of(self.problem, self.model, value)
-            else:
-                plan = _repair(self.problem, self.model, value)
-                if plan is not None:
-                    # the next round's start: its insertions may have reordered the route
-                    # costs of identical robots, and a plan the model cannot take is no start
-                    plan = _canonical(self.problem, plan)
-                    if _start_values(self.problem, self.model, plan) is None:
-                        plan = None
+            plan, new = self.model.plan_and_cuts(self.problem, value)
             if plan is not None:
                 key = _key(self.problem, plan)
                 if _better(key, best_key):
                     best, best_key = plan, key
-            if not cycles:
+            if not new.lower:
                 return _Outcome(best, word, bound, nodes, rounds, len(self.cuts.lower))
-            new = _gsec_rows(self.model, [c for _, c in cycles])
             self._add(h, new)
             if not optimal:
                 return _Outcome(best, word, bound, nodes, rounds, len(self.cuts.lower))
@@ -163,7 +140,7 @@ class _Solver:
         optimum and the MIP finds one subtour solution after another; the LPs take
         milliseconds, the separation one small max flow per visited site and robot.
         """
-        if self.params.subtours != "gsec" or isinstance(self.model, _RouteModel):
+        if not self.model.separates_lp:
             return -math.inf
         integrality = self.lp.integrality_
         self.lp.integrality_ = []
@@ -185,7 +162,7 @@ class _Solver:
             if h.getModelStatus() != self.highspy.HighsModelStatus.kOptimal:
                 break
             bound = float(h.getInfo().objective_function_value)
-            new = _separate(self.model, np.array(h.getSolution().col_value))
+            new = self.model.separate(np.array(h.getSolution().col_value))
             if not new.lower:
                 break
             self._add(h, new)
@@ -203,10 +180,7 @@ class _Solver:
             # HiGHS's feasibility jump would only look for an incumbent, and on 50 sites it ran
             # 0.2 s past the time limit without an interrupt check
             options["mip_heuristic_run_feasibility_jump"] = False
-        if isinstance(self.model, _RouteModel):
-            # HiGHS's MIP presolve spends some 2 s on the route model's 10^4 columns (10 sites,
-            # 4 robots) for hardly a reduction: off, the whole solve takes a few tenths
-            options["presolve"] = "off"
+        options.update(self.model.highs_options)
         if self.child is not None:
             return _InChild({"threads": self.params.threads, **options})
         h = _highs(self.highspy, self.stop, self.params.threads, self.deadline)
@@ -244,7 +218,7 @@ class _Solver:
         """
         if left is not None and not isinstance(h, _InChild):  # the child has the deadline
             h.setOptionValue("time_limit", max(left, 1e-3))
-        values = None if start is None else _start_values(self.problem, self.model, start)
+        values = None if start is None else self.model.encode(self.problem, start)
         if start is not None and values is None:
             log.debug("the best plan so far does not fit the model: solving without it")
             start = None

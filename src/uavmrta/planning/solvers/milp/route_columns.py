@@ -12,6 +12,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -70,8 +71,32 @@ class _RouteModel:
     assign_col: dict[tuple[int, int], int]
     z_col: int | None
     num_cols: int
-    arc_costs: NDArray[np.float64]  # cost of every route column, in route_col order
+    col_costs: NDArray[np.float64]  # cost of every route column, in route_col order
     cost_cols: NDArray[np.int64]
+
+    # the Formulation protocol (formulation.py), with encode and route_cost below
+
+    @property
+    def highs_options(self) -> dict[str, Any]:
+        # HiGHS's MIP presolve spends some 2 s on the route model's 10^4 columns (10 sites,
+        # 4 robots) for hardly a reduction: off, the whole solve takes a few tenths
+        return {"presolve": "off"}
+
+    @property
+    def separates_lp(self) -> bool:
+        return False  # the columns hold no subtours
+
+    def continuous_columns(self) -> list[tuple[NDArray[np.int64], float, float]]:
+        return []
+
+    def plan_and_cuts(
+        self, problem: ProblemData, value: NDArray[np.float64]
+    ) -> tuple[Plan | None, _Rows]:
+        """Return the plan of a solution (`decode`), which violates nothing: no cuts."""
+        return self.decode(problem, value), _Rows()
+
+    def separate(self, value: NDArray[np.float64]) -> _Rows:
+        return _Rows()
 
     def encode(self, problem: ProblemData, plan: Plan) -> NDArray[np.float64] | None:
         """Return the column values of ``plan``, or None when a route has no column (a site
@@ -148,7 +173,12 @@ def _route_layout(problem: ProblemData) -> tuple[_RouteModel, _Rows]:
     """Return the route-column model of ``problem`` and its rows."""
     robots = problem.num_robots
     col = 0
-    nodes, dps, col_of, route_col, route_mask, costs = [], [], [], [], [], []
+    nodes: list[NDArray[np.int64]] = []
+    dps: list[NDArray[np.float64]] = []
+    col_of: list[dict[int, int]] = []
+    route_col: list[NDArray[np.int64]] = []
+    route_mask: list[NDArray[np.int64]] = []
+    costs: list[NDArray[np.float64]] = []
     for k in range(robots):
         sites = np.unique(problem.task_site[problem.capable[k]]).astype(np.int64)
         nodes.append(sites)

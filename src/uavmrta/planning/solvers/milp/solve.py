@@ -19,15 +19,12 @@ from uavmrta.planning.highs_process import HighsProcess
 from uavmrta.planning.plan import Plan
 from uavmrta.planning.problem import ProblemData
 from uavmrta.planning.solvers.base import Progress, SolveResult
-from uavmrta.planning.solvers.milp.arc import _layout, _Model
+from uavmrta.planning.solvers.milp.arc import _arc_layout
+from uavmrta.planning.solvers.milp.formulation import Formulation
 from uavmrta.planning.solvers.milp.highs import _hlp, _import_highspy
 from uavmrta.planning.solvers.milp.params import MILPParams
 from uavmrta.planning.solvers.milp.rounds import _key, _Solver
-from uavmrta.planning.solvers.milp.route_columns import (
-    ROUTE_MAX_COLUMNS,
-    _route_layout,
-    _RouteModel,
-)
+from uavmrta.planning.solvers.milp.route_columns import ROUTE_MAX_COLUMNS, _route_layout
 from uavmrta.planning.solvers.milp.warm_start import _usable_start, _warm_start_plan
 
 _MARGIN_SHARE = 0.02
@@ -145,11 +142,11 @@ def _solve_milp(
         if progress is not None:
             progress(1.0, _key(problem, start)[0])
         return _stopped_before_the_model(problem, params, start, started, formulation)
-    model: _Model | _RouteModel
+    model: Formulation
     if formulation == "routes":
         model, rows = _route_layout(problem)
     else:
-        model, rows = _layout(problem, mtz=params.subtours == "mtz")
+        model, rows = _arc_layout(problem, mtz=params.subtours == "mtz")
     lp, arrays = _hlp(highspy, model, rows, problem)
     start_objective = None
     if start is not None:
@@ -204,7 +201,7 @@ def _solve_milp(
             col_upper[model.z_col] = objective * (1 + 1e-9) + 2e-6
             lp.col_upper_ = col_upper
             second_cost = np.zeros(model.num_cols)
-            second_cost[model.cost_cols] = model.arc_costs
+            second_cost[model.cost_cols] = model.col_costs
             lp.col_cost_ = second_cost
             second = solver.solve(plan)
             if second.plan is not None:

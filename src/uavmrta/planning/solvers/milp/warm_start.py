@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -17,11 +17,10 @@ from numpy.typing import NDArray
 
 from uavmrta.errors import InfeasibleError
 from uavmrta.planning.checker import check_plan
-from uavmrta.planning.plan import Plan, tour_cost
+from uavmrta.planning.plan import Plan
 from uavmrta.planning.problem import ProblemData
-from uavmrta.planning.solvers.milp.arc import _Model, _start_vector
+from uavmrta.planning.solvers.milp.formulation import Formulation
 from uavmrta.planning.solvers.milp.params import MILPParams
-from uavmrta.planning.solvers.milp.route_columns import _RouteModel
 from uavmrta.planning.solvers.milp.rows import _BUDGET_TOLERANCE, _canonical
 
 log = logging.getLogger(__name__)
@@ -59,28 +58,16 @@ def _warm_start_plan(
 
 
 def _start_values(
-    problem: ProblemData, model: _Model | _RouteModel, plan: Plan
+    problem: ProblemData, model: Formulation, plan: Plan
 ) -> NDArray[np.float64] | None:
     """Return the column values of ``plan`` for HiGHS's ``setSolution``, None if it has none."""
-    if isinstance(model, _RouteModel):
-        return model.encode(problem, plan)
-    return _start_vector(problem, model, plan)
+    return model.encode(problem, plan)
 
 
-def _model_cost(
-    problem: ProblemData, model: _Model | _RouteModel
-) -> Callable[[int, Sequence[int]], float]:
-    """Return the cost the model's symmetry rows see for robot k's route: the route's own
-    for the arc model, the cheapest tour of its sites (its column's cost) for route columns."""
-    if isinstance(model, _RouteModel):
-        return lambda k, route: model.route_cost(problem, k, route)
-    return lambda k, route: tour_cost(problem.cost[k], route)
-
-
-def _usable_start(problem: ProblemData, model: _Model | _RouteModel, plan: Plan) -> Plan | None:
+def _usable_start(problem: ProblemData, model: Formulation, plan: Plan) -> Plan | None:
     """Return the start permuted for the symmetry rows (`_canonical`), or None (logged) when
     the model cannot take it: the solve then goes on without a start."""
-    plan = _canonical(problem, plan, _model_cost(problem, model))
+    plan = _canonical(problem, plan, lambda k, route: model.route_cost(problem, k, route))
     if _start_values(problem, model, plan) is None:
         log.info(
             "starting plan ignored: the model has no room for it (a site without a task the "
