@@ -18,7 +18,6 @@ from hypothesis import strategies as st
 from helpers import random_problem
 from uavmrta.errors import InfeasibleError, SolverError
 from uavmrta.planning.checker import check_plan
-from uavmrta.planning.highs_process import HighsProcess, HighsProcessError
 from uavmrta.planning.plan import Plan
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import ProblemData
@@ -30,6 +29,7 @@ from uavmrta.planning.solvers.milp import (
     _usable_start,
     solve_milp,
 )
+from uavmrta.planning.solvers.milp.highs import HighsProcess, HighsProcessError
 
 COLD = {"warm_start": "none"}  # the MILP on its own: brute force checks the model, not the GA
 MODELS = {
@@ -346,7 +346,7 @@ class _Info:
     mip_dual_bound = -np.inf
 
 
-# --- the arc model's MIP in a child process (uavmrta.planning.highs_process) ---
+# --- the arc model's MIP in a child process (uavmrta.planning.solvers.milp.highs) ---
 
 
 def _spy_child(monkeypatch, before=None):

@@ -38,7 +38,7 @@ deadline. A ``stop`` event set during the solve interrupts HiGHS through the sam
 any plan exists, `KeyboardInterrupt`.
 
 The arc model's MIP, given a time limit or a ``stop`` event, runs instead in a child process
-(`uavmrta.planning.highs_process`) that is killed at the deadline or once ``stop`` is set: HiGHS
+(`highs.HighsProcess`, its entry `uavmrta.planning.highs_child`) that is killed at the deadline or once ``stop`` is set: HiGHS
 1.16's MIP root calls neither the interrupt callbacks nor checks its own time limit for long
 stretches, and overran a 5 s limit by 11% on 50 sites (10 s by 69% on 100). The child streams
 every incumbent HiGHS finds and its dual bound, so a killed run gives what an interrupted one
@@ -52,8 +52,9 @@ formulation, `arc` (the arc model, its GSEC separation and the repair of subtour
 `route_columns` (the route columns and Held-Karp), `formulation` (the `Formulation` protocol both
 implement, all the rest sees of a model), `rows` (the rows and columns both share, and the
 symmetry between identical robots), `warm_start` (the start plan), `rounds` (the rounds of HiGHS
-solves, root separation and cuts included) and `highs` (HiGHS instances and the model as HiGHS
-takes it).
+solves, root separation and cuts included) and `highs` (HiGHS instances, the model as HiGHS
+takes it, and the child process). The child's entry, `uavmrta.planning.highs_child`, sits
+outside the package so that the child starts without importing it (see `highs`).
 """
 
 from uavmrta.planning.solvers.milp.params import MILPParams

@@ -15,11 +15,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uavmrta.planning.highs_process import HighsProcess, HighsProcessError
 from uavmrta.planning.plan import Plan, plan_key, tour_cost
 from uavmrta.planning.problem import ProblemData
 from uavmrta.planning.solvers.milp.formulation import Formulation
-from uavmrta.planning.solvers.milp.highs import _highs
+from uavmrta.planning.solvers.milp.highs import HighsProcess, HighsProcessError, _highs
 from uavmrta.planning.solvers.milp.params import MILPParams
 from uavmrta.planning.solvers.milp.rows import _Rows
 

@@ -15,13 +15,12 @@ from typing import Any
 import numpy as np
 
 from uavmrta.errors import InfeasibleError
-from uavmrta.planning.highs_process import HighsProcess
 from uavmrta.planning.plan import Plan
 from uavmrta.planning.problem import ProblemData
 from uavmrta.planning.solvers.base import Progress, SolveResult
 from uavmrta.planning.solvers.milp.arc import _arc_layout
 from uavmrta.planning.solvers.milp.formulation import Formulation
-from uavmrta.planning.solvers.milp.highs import _hlp, _import_highspy
+from uavmrta.planning.solvers.milp.highs import HighsProcess, _hlp, _import_highspy
 from uavmrta.planning.solvers.milp.params import MILPParams
 from uavmrta.planning.solvers.milp.rounds import _key, _Solver
 from uavmrta.planning.solvers.milp.route_columns import ROUTE_MAX_COLUMNS, _route_layout
