@@ -38,7 +38,7 @@ deadline. A ``stop`` event set during the solve interrupts HiGHS through the sam
 any plan exists, `KeyboardInterrupt`.
 
 The arc model's MIP, given a time limit or a ``stop`` event, runs instead in a child process
-(`highs.HighsProcess`, its entry `uavmrta.planning.highs_child`) that is killed at the deadline or once ``stop`` is set: HiGHS
+(`highs.HighsProcess`) that is killed at the deadline or once ``stop`` is set: HiGHS
 1.16's MIP root calls neither the interrupt callbacks nor checks its own time limit for long
 stretches, and overran a 5 s limit by 11% on 50 sites (10 s by 69% on 100). The child streams
 every incumbent HiGHS finds and its dual bound, so a killed run gives what an interrupted one
