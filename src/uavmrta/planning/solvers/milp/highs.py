@@ -1,4 +1,6 @@
-"""One HiGHS MIP solve in a child process that the parent kills at its deadline or on stop.
+"""HiGHS for the MILP: its import, silent instances that watch ``stop`` and the deadline, the
+model as a HighsLp (and as the plain arrays of a job), and `HighsProcess`, the child process that
+runs the arc model's MIP and is killed at its deadline or on stop.
 
 Why a process: HiGHS 1.16's MIP root (presolve, the root LP and its cut loop, the first
 heuristics) calls neither the interrupt callbacks (``cbMipInterrupt``, ``cbSimplexInterrupt``) nor
@@ -7,33 +9,28 @@ checks its own ``time_limit`` for long stretches. On the MILP's arc model of 50 
 and symmetry detection off or a root basis given. ``cancelSolve`` from another thread does not
 stop it either, and a thread cannot be abandoned (HiGHS's thread scheduler is process-global).
 A process can be killed: the child streams every improving incumbent (and the dual bound, at
-most every `_BOUND_EVERY_S`) to the parent as HiGHS finds it; the parent waits on the pipe,
+most every ``_BOUND_EVERY_S``) to the parent as HiGHS finds it; the parent waits on the pipe,
 and at the deadline or once ``stop`` is set it kills the child and keeps the last incumbent
 and bound, as HiGHS itself would have returned at a time limit or an interrupt.
 
 The child is **spawned**, not forked: a fork would copy the parent's HiGHS scheduler threads
-dead into it. So that it starts fast (some 0.2 s: Python, numpy, highspy), this module imports
-nothing else at its top (it sits outside ``uavmrta.planning.solvers``, whose package imports
-every solver and numba, a second more), and the child does not re-run the parent's main script
-(what spawn does to find functions defined there: the CLI's or a benchmark's imports, another
-second). One child serves every solve of a `HighsProcess` (the GSEC rounds) until one is killed;
-the next solve then spawns another. The child ignores SIGINT: Ctrl-C reaches the whole process
-group, and the parent decides (the first Ctrl-C sets ``stop``, the parent kills the child). It
-interrupts HiGHS and exits when its parent is gone. The deadline is a ``time.perf_counter()``
-value, the same clock in both processes (``CLOCK_MONOTONIC``): the child gives HiGHS the time
-left until it as ``time_limit``, so HiGHS, when it does check its limit, ends on its own.
+dead into it. So that it starts fast (some 0.2 s: Python, numpy, highspy), its entry
+(`uavmrta.planning.highs_child.run_child`) sits outside ``uavmrta.planning.solvers``, whose
+package imports every solver and numba, a second more, and the child does not re-run the
+parent's main script (what spawn does to find functions defined there: the CLI's or a
+benchmark's imports, another second). One child serves every solve of a `HighsProcess` (the
+GSEC rounds) until one is killed; the next solve then spawns another.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import multiprocessing
 import os
-import signal
 import sys
 import threading
 import time
-import traceback
 from collections.abc import Iterator
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -42,15 +39,123 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uavmrta.errors import SolverError
+from uavmrta.errors import MissingExtraError, SolverError
+from uavmrta.planning.highs_child import run_child
+from uavmrta.planning.problem import ProblemData
+from uavmrta.planning.solvers.milp.formulation import Formulation
+from uavmrta.planning.solvers.milp.rows import _Rows
 
-_BOUND_EVERY_S = 0.2
-"""Least interval between two dual-bound reports of the child."""
 _POLL_S = 0.01
 """The parent's wait on the pipe between two checks of ``stop`` and the deadline."""
 
 
 _MAIN_SPEC_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence C-level stdout: HiGHS prints its banner there when first constructed."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _import_highspy() -> Any:
+    try:
+        import highspy
+    except ImportError as exc:  # a core dependency: only an outdated install lacks it
+        raise MissingExtraError(
+            "the MILP needs highspy: pip install 'highspy>=1.7' (or reinstall uavmrta)"
+        ) from exc
+    return highspy
+
+
+def _highs(highspy: Any, stop: threading.Event | None, threads: int, deadline: float | None) -> Any:
+    """Return a silent HiGHS instance that interrupts its solve once ``stop`` is set or the
+    ``deadline`` (``time.perf_counter()``) has passed.
+
+    The deadline is checked here as well as given as HiGHS's ``time_limit``: on 50 sites HiGHS
+    overran its own limit by up to 0.3 s, its interrupt callbacks come often enough.
+    Every instance gets the same ``threads``: HiGHS's thread scheduler is global, and an
+    instance asking for another count than the first one's fails to solve.
+    """
+    with _quiet_stdout():
+        h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    h.setOptionValue("threads", threads)
+    if stop is not None or deadline is not None:
+
+        def interrupt(event: Any) -> None:
+            if (stop is not None and stop.is_set()) or (
+                deadline is not None and time.perf_counter() > deadline
+            ):
+                event.interrupt()
+
+        h.cbSimplexInterrupt += interrupt
+        h.cbMipInterrupt += interrupt
+    return h
+
+
+def _hlp(
+    highspy: Any, model: Formulation, rows: _Rows, problem: ProblemData
+) -> tuple[Any, dict[str, Any]]:
+    """Return the HighsLp of the model, and its plain arrays (a child job's, `HighsProcess`:
+    reading them back from the HighsLp, as lists, would take 0.1 s on 100 sites)."""
+    col_cost = np.zeros(model.num_cols)
+    col_lower = np.zeros(model.num_cols)
+    col_upper = np.ones(model.num_cols)
+    integer = np.ones(model.num_cols, dtype=np.int8)  # 1: integer, 0: continuous
+    for cols, lower, upper in model.continuous_columns():
+        col_lower[cols] = lower
+        col_upper[cols] = upper
+        integer[cols] = 0
+    if model.z_col is not None:
+        # z is at least every task's cheapest round trip: a free bound for the LP
+        round_trip = problem.cost[:, 0, problem.task_site] + problem.cost[:, problem.task_site, 0]
+        round_trip = np.where(problem.capable, round_trip, np.inf)
+        col_lower[model.z_col] = float(round_trip.min(axis=0).max()) if problem.num_tasks else 0.0
+        col_upper[model.z_col] = math.inf
+        integer[model.z_col] = 0
+        col_cost[model.z_col] = 1.0
+    else:
+        col_cost[model.cost_cols] = model.col_costs
+    matrix = rows.csr(model.num_cols).tocsc()
+    arrays = {
+        "num_col": model.num_cols,
+        "num_row": len(rows.lower),
+        "col_cost": col_cost,
+        "col_lower": col_lower,
+        "col_upper": col_upper,
+        "row_lower": np.array(rows.lower),
+        "row_upper": np.array(rows.upper),
+        "a_start": matrix.indptr.astype(np.int32),
+        "a_index": matrix.indices.astype(np.int32),
+        "a_value": matrix.data,
+        "integrality": integer,
+    }
+    kinds = np.array([highspy.HighsVarType.kContinuous, highspy.HighsVarType.kInteger])
+    lp = highspy.HighsLp()
+    lp.num_col_ = model.num_cols
+    lp.num_row_ = len(rows.lower)
+    lp.col_cost_ = col_cost
+    lp.col_lower_ = col_lower
+    lp.col_upper_ = col_upper
+    lp.row_lower_ = arrays["row_lower"]
+    lp.row_upper_ = arrays["row_upper"]
+    lp.integrality_ = kinds[integer].tolist()
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = arrays["a_start"]
+    lp.a_matrix_.index_ = arrays["a_index"]
+    lp.a_matrix_.value_ = arrays["a_value"]
+    lp.a_matrix_.num_col_ = lp.num_col_
+    lp.a_matrix_.num_row_ = lp.num_row_
+    return lp, arrays
 
 
 class HighsProcessError(SolverError):
@@ -97,7 +202,7 @@ class HighsProcess:
         context = multiprocessing.get_context("spawn")
         parent, child = context.Pipe()
         process = context.Process(
-            target=_child_main, args=(child, os.getpid()), name="highs", daemon=True
+            target=run_child, args=(child, os.getpid()), name="highs", daemon=True
         )
         with _main_not_rerun():
             process.start()
@@ -240,8 +345,8 @@ class _Sender(threading.Thread):
 @contextlib.contextmanager
 def _main_not_rerun() -> Iterator[None]:
     """Have a spawned child skip re-running the parent's main script: spawn skips a main module
-    named ``__main__``, so present it so while the child starts (this module's target does not
-    live in the main script)."""
+    named ``__main__``, so present it so while the child starts (the child's target, `run_child`,
+    does not live in the main script)."""
     main = sys.modules.get("__main__")
     if main is None:
         yield
@@ -257,119 +362,3 @@ def _main_not_rerun() -> Iterator[None]:
                 del main.__spec__
             else:
                 main.__spec__ = saved
-
-
-def _child_main(conn: Any, parent_pid: int) -> None:
-    """The child: solve the jobs the parent sends until the pipe closes."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    devnull = os.open(os.devnull, os.O_WRONLY)  # HiGHS prints its banner on C-level stdout
-    os.dup2(devnull, 1)
-    os.close(devnull)
-    import highspy
-
-    while True:
-        try:
-            message = conn.recv()
-        except (EOFError, OSError):
-            return
-        try:
-            _solve_in_child(highspy, conn, message[1], parent_pid)
-        except (BrokenPipeError, EOFError, OSError):
-            return
-        except Exception:
-            conn.send(("error", traceback.format_exc()))
-
-
-def _solve_in_child(highspy: Any, conn: Any, job: dict[str, Any], parent_pid: int) -> None:
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    for name, value in job["options"].items():
-        h.setOptionValue(name, value)
-    status = h.passModel(
-        job["num_col"],
-        job["num_row"],
-        len(job["a_index"]),
-        0,  # no Hessian
-        int(highspy.MatrixFormat.kColwise),
-        int(highspy.HessianFormat.kTriangular),
-        int(highspy.ObjSense.kMinimize),
-        0.0,
-        job["col_cost"],
-        job["col_lower"],
-        job["col_upper"],
-        job["row_lower"],
-        job["row_upper"],
-        job["a_start"][: job["num_col"]],
-        job["a_index"],
-        job["a_value"],
-        np.zeros(0, np.int32),
-        np.zeros(0, np.int32),
-        np.zeros(0),
-        job["integrality"].astype(np.int32),
-    )
-    if status == highspy.HighsStatus.kError:
-        raise ValueError(f"HiGHS refused the model: {status}")
-    cuts = job.get("cuts")
-    if cuts is not None and len(cuts["lower"]):
-        h.addRows(
-            len(cuts["lower"]),
-            cuts["lower"],
-            cuts["upper"],
-            len(cuts["index"]),
-            cuts["start"],
-            cuts["index"],
-            cuts["value"],
-        )
-    if job.get("start") is not None:
-        solution = highspy.HighsSolution()
-        solution.col_value = np.asarray(job["start"], dtype=np.float64).tolist()
-        solution.value_valid = True
-        h.setSolution(solution)
-    last_bound = [0.0]
-
-    def improving(event: Any) -> None:
-        out = event.data_out
-        value = np.array(out.mip_solution, dtype=np.float64)
-        conn.send(
-            (
-                "incumbent",
-                value,
-                float(out.objective_function_value),
-                float(out.mip_dual_bound),
-                int(out.mip_node_count),
-            )
-        )
-
-    def interrupt(event: Any) -> None:
-        if os.getppid() != parent_pid:  # the parent is gone: stop, and exit after the run
-            event.interrupt()
-            return
-        now = time.perf_counter()
-        if event.data_out is not None and now - last_bound[0] >= _BOUND_EVERY_S:
-            last_bound[0] = now
-            out = event.data_out
-            conn.send(("bound", float(out.mip_dual_bound), int(out.mip_node_count)))
-
-    h.cbMipImprovingSolution += improving
-    h.cbMipInterrupt += interrupt
-    if job.get("deadline") is not None:
-        h.setOptionValue("time_limit", max(job["deadline"] - time.perf_counter(), 1e-3))
-    h.run()
-    if os.getppid() != parent_pid:
-        raise EOFError
-    info = h.getInfo()
-    found = info.primal_solution_status == 2  # kSolutionStatusFeasible
-    value = np.array(h.getSolution().col_value) if found else None
-    conn.send(
-        (
-            "done",
-            h.getModelStatus().name,
-            {
-                "mip_node_count": int(info.mip_node_count),
-                "mip_dual_bound": float(info.mip_dual_bound),
-                "primal_solution_status": int(info.primal_solution_status),
-                "objective_function_value": float(info.objective_function_value),
-            },
-            value,
-        )
-    )
