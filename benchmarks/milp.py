@@ -66,7 +66,7 @@ def optimality(seeds: int, seconds: float, options: dict[str, object]) -> list[s
             walls.append(wall)
         lines.append(
             f"| {case.name} | {stats['status']} | {wall:.3f} | {report.objective_value:.1f} | "
-            f"{stats['objective_bound']:.1f} | {100 * stats['gap']:.2f}% | "
+            f"{_number(stats['objective_bound'], '.1f')} | {_number(stats['gap'], '.2%')} | "
             f"{stats.get('rounds', '-')} | {stats.get('subtour_cuts', '-')} |"
         )
         print(lines[-1], flush=True)
@@ -186,6 +186,11 @@ def _cores() -> int:
     import os
 
     return os.cpu_count() or 1
+
+
+def _number(value: float | None, spec: str) -> str:
+    """Return ``value`` formatted, or "-" where the MILP has none (no bound: no gap either)."""
+    return "-" if value is None else format(value, spec)
 
 
 if __name__ == "__main__":
