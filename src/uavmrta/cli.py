@@ -337,7 +337,8 @@ def simulate(plan_path: str, out_dir: str, seed: int, wind: tuple[float, float] 
     from uavmrta.planning.plan_file import read_plan
     from uavmrta.planning.verify import verify_plan_file
     from uavmrta.sim.dynamics import GustParams
-    from uavmrta.sim.simulator import simulate_plan, write_outputs
+    from uavmrta.sim.flight_logs import write_outputs
+    from uavmrta.sim.simulator import simulate_plan
 
     plan_file = read_plan(plan_path)
     if not isinstance(plan_file.document.get("mission"), dict):
@@ -439,7 +440,7 @@ def calibrate(logs: tuple[str, ...], percents: tuple[float, ...]) -> None:
     """Fit Wh and seconds per cost unit from simulation outputs (LOGS: folders written by
     `simulate` or `run`), and say what a budget in battery percent is in cost units."""
     from uavmrta.report.calibration import calibrate as fit
-    from uavmrta.report.flight_logs import read_flight_logs
+    from uavmrta.sim.flight_logs import read_flight_logs
 
     folders: list[Path] = []
     for entry in logs:

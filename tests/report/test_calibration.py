@@ -8,7 +8,7 @@ import json
 import pytest
 
 from uavmrta.report.calibration import calibrate
-from uavmrta.report.flight_logs import LogError, read_flight_logs
+from uavmrta.sim.flight_logs import LogError, read_flight_logs
 
 
 def write_logs(folder, legs, capacity_wh=50.0):

@@ -17,14 +17,8 @@ from uavmrta.planning.mission_problem import problem_from_mission
 from uavmrta.planning.plan_file import plan_document
 from uavmrta.planning.planner import solve
 from uavmrta.sim.dynamics import GpsNoiseParams
-from uavmrta.sim.simulator import (
-    MISSION_COMPLETE,
-    SimulationParams,
-    SimulationResult,
-    TimeSeries,
-    simulate_plan,
-    write_outputs,
-)
+from uavmrta.sim.flight_logs import SimulationResult, TimeSeries, write_outputs
+from uavmrta.sim.simulator import MISSION_COMPLETE, SimulationParams, simulate_plan
 
 #: Least 3-D distance between two airborne UAVs the Laugui MinMax run holds, m: half the
 #: avoidance D-bar. The field starts pushing at D-bar and two UAVs closing at cruise speed need

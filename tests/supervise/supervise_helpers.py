@@ -9,7 +9,8 @@ import json
 import shutil
 from pathlib import Path
 
-from uavmrta.sim.simulator import simulate_plan, write_outputs
+from uavmrta.sim.flight_logs import write_outputs
+from uavmrta.sim.simulator import simulate_plan
 
 GOLDEN_PLAN = Path(__file__).parents[1] / "export" / "golden" / "laugui-minmax.plan.json"
 #: Debian's chromium, which Playwright drives by its path (it downloads no browser here).

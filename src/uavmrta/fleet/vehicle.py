@@ -39,13 +39,13 @@ from uavmrta.fleet.transport import (
     Transport,
 )
 from uavmrta.mission.geo import enu_to_geodetic_fast
+from uavmrta.sim.flight_logs import write_outputs
 from uavmrta.sim.simulator import (
     FlightCore,
     Neighbours,
     SimulationParams,
     default_max_time_s,
     plan_routes,
-    write_outputs,
 )
 
 logger = logging.getLogger(__name__)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uavmrta.report.flight_logs import FlightLogs
+from uavmrta.sim.flight_logs import FlightLogs
 
 
 @dataclass(frozen=True)

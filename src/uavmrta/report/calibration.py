@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uavmrta.report.flight_logs import FlightLogs
+from uavmrta.sim.flight_logs import FlightLogs
 
 
 @dataclass(frozen=True)

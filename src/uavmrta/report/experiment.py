@@ -23,9 +23,9 @@ from uavmrta.planning.planner import solve
 from uavmrta.planning.solvers import DEFAULT_SOLVER
 from uavmrta.report import figures as fig
 from uavmrta.report.analysis import correlations, experiment_numbers, sequences
-from uavmrta.report.flight_logs import FlightLogs, read_flight_logs
 from uavmrta.report.html import write_report
-from uavmrta.sim.simulator import SimulationParams, simulate_plan, write_outputs
+from uavmrta.sim.flight_logs import FlightLogs, read_flight_logs, write_outputs
+from uavmrta.sim.simulator import SimulationParams, simulate_plan
 
 Stage = Callable[[str], None]
 """Called with the name of each stage as it starts, for a progress display."""

@@ -22,7 +22,7 @@ from matplotlib.patches import Circle, Patch, Wedge
 
 from uavmrta.mission.model import Mission
 from uavmrta.report.analysis import LinearFit, Sequence
-from uavmrta.report.flight_logs import FlightLogs
+from uavmrta.sim.flight_logs import FlightLogs
 
 # matplotlib's tab10, fixed here so that a robot has the same colour in every figure.
 ROBOT_COLOURS = (

@@ -15,14 +15,11 @@ seed, same result.
 
 from __future__ import annotations
 
-import csv
 import enum
-import json
 import logging
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -41,6 +38,14 @@ from uavmrta.sim.avoidance import (
 from uavmrta.sim.battery import Battery, VoltageMonitor
 from uavmrta.sim.control import CascadedController, ControllerGains
 from uavmrta.sim.dynamics import AttitudeCommand, GpsNoiseParams, GustParams, MultirotorDynamics
+from uavmrta.sim.flight_logs import (
+    InspectionEvent,
+    LegRecord,
+    Sample,
+    SimulationResult,
+    round_time,
+    timeseries_from_samples,
+)
 from uavmrta.sim.power import ZENG2019_TABLE1, RotaryWingPower
 from uavmrta.sim.route import (
     DEFAULT_CLEARANCE_FRACTION,
@@ -110,92 +115,6 @@ class SimulationParams:
     airframe: Airframe = F450_CLASS
     gains: ControllerGains = field(default_factory=ControllerGains)
     gps: GpsNoiseParams | None = None
-
-
-@dataclass(frozen=True)
-class LegRecord:
-    """One flown phase between inspections, by ``kind``.
-
-    ``takeoff``: from the pad to the flight level (cost 0); ``transit``: at the flight level from
-    leaving a site (its contour) to reaching the next one, or the pad above the depot, the leg
-    the planner priced as c(i, i', k), less any wait; ``wait``: holding outside a site another
-    UAV is inspecting (cost 0, origin and target that site); ``landing``: from above the pad to
-    the ground (cost 0).
-    """
-
-    robot: str
-    origin: str
-    target: str
-    planned_cost: float
-    flight_time_s: float
-    energy_wh: float
-    kind: str = "transit"
-
-
-@dataclass(frozen=True)
-class InspectionEvent:
-    """A task performed: measurement ``measurement`` at ``site`` by ``robot`` at time ``t_s``."""
-
-    robot: str
-    site: str
-    measurement: str
-    task: int
-    t_s: float
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
-    duration_s: float
-    energy_wh: float
-
-
-@dataclass(frozen=True)
-class TimeSeries:
-    """One UAV's state sampled at `SimulationParams.sample_rate_hz`; arrays of shape (S,).
-
-    Angles in rad (yaw counter-clockwise from east), altitude above the WGS84 ellipsoid in m,
-    ``height_m`` above the ground, speed the ground speed norm in m/s.
-    """
-
-    t_s: FloatArray
-    lat_deg: FloatArray
-    lon_deg: FloatArray
-    alt_m: FloatArray
-    height_m: FloatArray
-    east_m: FloatArray
-    north_m: FloatArray
-    speed_m_s: FloatArray
-    roll_rad: FloatArray
-    pitch_rad: FloatArray
-    yaw_rad: FloatArray
-    battery_percent: FloatArray
-    energy_wh: FloatArray
-    reported_battery_percent: FloatArray
-    voltage_v: FloatArray
-
-
-@dataclass(frozen=True)
-class SimulationResult:
-    """Everything a run produced; ``summary`` is JSON-ready."""
-
-    timeseries: dict[str, TimeSeries]
-    legs: list[LegRecord]
-    inspections: list[InspectionEvent]
-    summary: dict[str, Any]
-    routes: list[RobotRoute]
-
-
-@dataclass(frozen=True)
-class _Sample:
-    """The state of all UAVs at one sample time, arrays over UAVs."""
-
-    t_s: float
-    position: FloatArray
-    speed: FloatArray
-    attitude: FloatArray
-    soc: FloatArray
-    energy_wh: FloatArray
-    reported: FloatArray
-    voltage: FloatArray
 
 
 @dataclass
@@ -373,7 +292,7 @@ class FlightCore:
             [[o.east, o.north, o.radius] for o in mission.obstacle_circles]
         ).reshape(-1, 3)
         self._sample_every = max(1, round(1.0 / (p.sample_rate_hz * dt)))
-        self.samples: list[_Sample] = []
+        self.samples: list[Sample] = []
         self.legs: list[LegRecord] = []
         self.events: list[InspectionEvent] = []
         self.min_separation_m = math.inf
@@ -584,7 +503,7 @@ class FlightCore:
     def result(self, document: Mapping[str, Any], seed: int | None) -> SimulationResult:
         """Return the run as a `SimulationResult` (call `finish` first)."""
         routes, uavs, events, battery = self.routes, self.uavs, self.events, self.battery
-        timeseries = _timeseries(self.samples, routes, self.origin)
+        timeseries = timeseries_from_samples(self.samples, routes, self.origin)
         tasks_planned = sum(len(s[1]) for r in routes for s in r.stops)
         energy = battery.energy_used_wh
         min_sep = self.min_separation_m
@@ -593,7 +512,7 @@ class FlightCore:
             "objective": document.get("objective"),
             "seed": seed,
             "dt_s": self.dt,
-            "simulated_time_s": _round_time(self.t_s),
+            "simulated_time_s": round_time(self.t_s),
             "tasks_planned": tasks_planned,
             "tasks_performed": len(events),
             "min_separation_m": min_sep if math.isfinite(min_sep) else None,
@@ -603,7 +522,7 @@ class FlightCore:
                 u.route.robot_id: {
                     "status": u.status,
                     "energy_wh": float(energy[i]),
-                    "flight_time_s": _round_time(u.end_t),
+                    "flight_time_s": round_time(u.end_t),
                     "planned_cost": float(sum(leg.planned_cost for leg in u.route.legs)),
                     "battery_percent": float(battery.soc_percent[i]),
                     "tasks_performed": sum(e.robot == u.route.robot_id for e in events),
@@ -626,7 +545,7 @@ class FlightCore:
         else:
             reported = battery.soc_percent.copy()
         samples.append(
-            _Sample(
+            Sample(
                 t,
                 dyn.position.copy(),
                 np.linalg.norm(dyn.velocity, axis=1),
@@ -765,11 +684,11 @@ def _advance(
                         site=mission.sites[site_index].id,
                         measurement=q,
                         task=task,
-                        t_s=_round_time(t),
+                        t_s=round_time(t),
                         lat_deg=float(lat),
                         lon_deg=float(lon),
                         alt_m=float(h),
-                        duration_s=_round_time(t - u.mark_t),
+                        duration_s=round_time(t - u.mark_t),
                         energy_wh=energy_wh - u.mark_wh,
                     )
                 )
@@ -813,7 +732,7 @@ def _leg_record(
         origin=mission.sites[origin].id,
         target=mission.sites[target].id,
         planned_cost=cost,
-        flight_time_s=_round_time(t - u.mark_t),
+        flight_time_s=round_time(t - u.mark_t),
         energy_wh=float(energy_wh - u.mark_wh),
         kind=kind,
     )
@@ -829,11 +748,6 @@ def _with_speed(gains: ControllerGains, speed: float) -> ControllerGains:
     from dataclasses import replace
 
     return replace(gains, max_speed_xy_m_s=speed)
-
-
-def _round_time(t_s: float) -> float:
-    """Return a time rounded to the microsecond, far below any step, for files and summaries."""
-    return round(float(t_s), 6)
 
 
 def _sync(guide: _Guidance, i: int, u: _Uav, world: _World) -> None:
@@ -932,7 +846,7 @@ def _update_holds(guide: _Guidance, world: _World, t: float, energy_wh: FloatArr
             spent_wh = float(energy_wh[i]) - u.hold_wh
             world.legs.append(
                 LegRecord(
-                    u.route.robot_id, site, site, 0.0, _round_time(t - u.hold_t), spent_wh, "wait"
+                    u.route.robot_id, site, site, 0.0, round_time(t - u.hold_t), spent_wh, "wait"
                 )
             )
             u.mark_t += t - u.hold_t
@@ -1101,73 +1015,3 @@ def _estimated_duration(route: RobotRoute, mission: Mission, p: SimulationParams
     turns = sum(2.0 * math.pi * mission.sites[s[0]].radius for s in route.stops)
     climb = 2.0 * route.altitude_m / min(p.gains.max_speed_z_m_s, p.descent_speed_m_s)
     return length / speed + turns / p.inspection_speed_m_s + climb
-
-
-def _timeseries(
-    samples: list[_Sample],
-    routes: list[RobotRoute],
-    origin: GeoOrigin,
-) -> dict[str, TimeSeries]:
-    t = np.array([s.t_s for s in samples])
-    pos = np.stack([s.position for s in samples])  # (S, N, 3)
-    speed = np.stack([s.speed for s in samples])
-    att = np.stack([s.attitude for s in samples])
-    soc = np.stack([s.soc for s in samples])
-    wh = np.stack([s.energy_wh for s in samples])
-    reported = np.stack([s.reported for s in samples])
-    volts = np.stack([s.voltage for s in samples])
-    lat, lon, alt = enu_to_geodetic(pos[..., 0], pos[..., 1], pos[..., 2], origin)
-    return {
-        r.robot_id: TimeSeries(
-            t_s=t,
-            lat_deg=lat[:, i],
-            lon_deg=lon[:, i],
-            alt_m=alt[:, i],
-            height_m=pos[:, i, 2],
-            east_m=pos[:, i, 0],
-            north_m=pos[:, i, 1],
-            speed_m_s=speed[:, i],
-            roll_rad=att[:, i, 0],
-            pitch_rad=att[:, i, 1],
-            yaw_rad=att[:, i, 2],
-            battery_percent=soc[:, i],
-            energy_wh=wh[:, i],
-            reported_battery_percent=reported[:, i],
-            voltage_v=volts[:, i],
-        )
-        for i, r in enumerate(routes)
-    }
-
-
-def write_outputs(result: SimulationResult, out_dir: str | Path) -> dict[str, Path]:
-    """Write ``timeseries.csv``, ``legs.csv``, ``inspections.csv`` and ``summary.json``.
-
-    Returns the paths written, by name. The time series has one row per (sample, robot).
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {
-        "timeseries": out / "timeseries.csv",
-        "legs": out / "legs.csv",
-        "inspections": out / "inspections.csv",
-        "summary": out / "summary.json",
-    }
-    columns = [f.name for f in fields(TimeSeries)]
-    with paths["timeseries"].open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(["robot", *columns])
-        for robot, series in result.timeseries.items():
-            data = np.stack([getattr(series, c) for c in columns], axis=1)
-            for row in data:
-                writer.writerow([robot, *(f"{v:.9g}" for v in row)])
-    for name, rows, cls in (
-        ("legs", result.legs, LegRecord),
-        ("inspections", result.inspections, InspectionEvent),
-    ):
-        with paths[name].open("w", newline="", encoding="utf-8") as fh:
-            dict_writer = csv.DictWriter(fh, fieldnames=[f.name for f in fields(cls)])
-            dict_writer.writeheader()
-            for row in rows:
-                dict_writer.writerow(asdict(row))
-    paths["summary"].write_text(json.dumps(result.summary, indent=1) + "\n", encoding="utf-8")
-    return paths

@@ -24,7 +24,7 @@ from uavmrta.mission.load import mission_from_document
 from uavmrta.mission.model import Mission
 from uavmrta.planning.plan_file import FORMAT as PLAN_FORMAT
 from uavmrta.planning.plan_file import read_plan
-from uavmrta.report.flight_logs import LogError, read_flight_logs
+from uavmrta.sim.flight_logs import LogError, read_flight_logs
 
 FORMAT = "uavmrta-supervise"
 VERSION = 1
