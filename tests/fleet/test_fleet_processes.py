@@ -22,7 +22,7 @@ from fleet_support import PACKET, free_udp_port, minmax_plan_document, skip_with
 
 from uavmrta.fleet.runner import FleetConfig, run_fleet
 from uavmrta.fleet.transport import DEFAULT_GROUP
-from uavmrta.sim.simulator import MISSION_COMPLETE, simulate_plan
+from uavmrta.sim.simulator import ExitStatus, simulate_plan
 
 SPEED = 30.0
 #: Least true 3-D distance between two airborne UAVs the fleet must hold, m: the batch
@@ -124,7 +124,7 @@ def test_four_processes_fly_the_minmax_plan(full_run: Any) -> None:
     assert summary["status"] == "complete" and summary["lost"] == []
     assert len(summary["robots"]) == 4
     assert summary["tasks_performed"] == summary["tasks_planned"] > 0
-    assert all(r["status"] == MISSION_COMPLETE for r in summary["robots"].values())
+    assert all(r["status"] == ExitStatus.MISSION_COMPLETE.value for r in summary["robots"].values())
     assert summary["min_separation_m"] >= MIN_SEPARATION_M
     assert json.loads((out / "summary.json").read_text()) == {
         k: v for k, v in summary.items() if k != "out_dir"
@@ -242,7 +242,7 @@ def test_a_killed_uav_is_reported_lost_and_the_others_finish(
     assert summary["robots"][victim]["exit_code"] == -signal.SIGKILL
     for robot, r in summary["robots"].items():
         if robot != victim:
-            assert r["status"] == MISSION_COMPLETE
+            assert r["status"] == ExitStatus.MISSION_COMPLETE.value
             assert r["tasks_performed"] == r["tasks_planned"]
             assert r["packets"]["dropped"] >= 1  # the victim fell silent
     assert summary["min_separation_m"] > COLLISION_M
@@ -340,7 +340,7 @@ def test_two_runners_fly_one_fleet_each_its_share(plan: dict[str, Any], tmp_path
         assert sorted(summary["robots"]) == list(shares[host])
         assert summary["status"] == "complete"
         for robot, r in summary["robots"].items():
-            assert r["status"] == MISSION_COMPLETE
+            assert r["status"] == ExitStatus.MISSION_COMPLETE.value
             # each UAV heard all three others, the other host's included
             assert r["neighbours_heard"] == sorted(set(plan_robots(plan)) - {robot})
     assert sum(s["tasks_performed"] for s in summaries.values()) == len(plan["tasks"])

@@ -15,7 +15,7 @@ from fleet_support import minmax_plan_document
 
 from uavmrta.fleet.transport import LocalBus
 from uavmrta.fleet.vehicle import Vehicle, VehicleConfig
-from uavmrta.sim.simulator import MISSION_COMPLETE, simulate_plan
+from uavmrta.sim.simulator import ExitStatus, simulate_plan
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def lockstep(minmax_plan: dict[str, Any], tmp_path_factory: pytest.TempPathFacto
 
 def test_lockstep_fleet_flies_the_plan(lockstep: Any) -> None:
     robots, min_sep, _ = lockstep
-    assert all(r["status"] == MISSION_COMPLETE for r in robots)
+    assert all(r["status"] == ExitStatus.MISSION_COMPLETE.value for r in robots)
     assert sum(r["tasks_performed"] for r in robots) == sum(r["tasks_planned"] for r in robots)
     assert min_sep >= 5.0
     for r in robots:

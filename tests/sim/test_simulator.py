@@ -18,7 +18,7 @@ from uavmrta.planning.plan_file import plan_document
 from uavmrta.planning.planner import solve
 from uavmrta.sim.dynamics import GpsNoiseParams
 from uavmrta.sim.flight_logs import SimulationResult, TimeSeries, write_outputs
-from uavmrta.sim.simulator import MISSION_COMPLETE, SimulationParams, simulate_plan
+from uavmrta.sim.simulator import ExitStatus, SimulationParams, simulate_plan
 
 #: Least 3-D distance between two airborne UAVs the Laugui MinMax run holds, m: half the
 #: avoidance D-bar. The field starts pushing at D-bar and two UAVs closing at cruise speed need
@@ -62,7 +62,9 @@ def test_every_planned_task_is_performed(
     assert (
         result.summary["tasks_performed"] == result.summary["tasks_planned"] == len(plan["tasks"])
     )
-    assert {r["status"] for r in result.summary["robots"].values()} == {MISSION_COMPLETE}
+    assert {r["status"] for r in result.summary["robots"].values()} == {
+        ExitStatus.MISSION_COMPLETE.value
+    }
     # One transit row per plan leg, carrying the plan's cost; one take-off and one landing each.
     transit = [leg for leg in result.legs if leg.kind == "transit"]
     assert len(transit) == sum(len(r["legs"]) for r in plan["robots"])

@@ -99,6 +99,7 @@ def fleet(
     from uavmrta.fleet.transport import multicast_problem
     from uavmrta.planning.plan_file import read_plan
     from uavmrta.planning.verify import verify_plan_file
+    from uavmrta.sim.simulator import ExitStatus
 
     if speed <= 0.0:
         raise click.BadParameter("must be > 0", param_hint="--speed")
@@ -157,7 +158,7 @@ def fleet(
     for robot, entry in summary["robots"].items():
         table.add_row(
             robot,
-            entry.get("status", "lost"),
+            entry.get("status", ExitStatus.LOST.value),
             str(entry.get("tasks_performed", "-")),
             f"{entry['flight_time_s']:.1f}" if "flight_time_s" in entry else "-",
             f"{entry['energy_wh']:.2f}" if "energy_wh" in entry else "-",

@@ -32,7 +32,12 @@ from uavmrta.fleet.mesh import DEFAULT_TIMEOUT_S
 from uavmrta.fleet.packet import PACKET_FORMAT, PACKET_VERSION
 from uavmrta.fleet.transport import DEFAULT_GROUP, DEFAULT_IFACE, DEFAULT_PORT, DEFAULT_TTL
 from uavmrta.fleet.vehicle import VehicleConfig, spawn_context, vehicle_process
-from uavmrta.sim.simulator import SimulationParams, default_max_time_s, plan_routes
+from uavmrta.sim.simulator import (
+    ExitStatus,
+    SimulationParams,
+    default_max_time_s,
+    plan_routes,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -273,11 +278,13 @@ def _summary(
     for r in routes:
         path = out / r.robot_id / "vehicle.json"
         entry: dict[str, Any] = (
-            json.loads(path.read_text(encoding="utf-8")) if path.exists() else {"status": "lost"}
+            json.loads(path.read_text(encoding="utf-8"))
+            if path.exists()
+            else {"status": ExitStatus.LOST.value}
         )
         entry["exit_code"] = procs[r.robot_id].exitcode
         if r.robot_id in lost:
-            entry["status"] = "lost"
+            entry["status"] = ExitStatus.LOST.value
         robots[r.robot_id] = entry
     return {
         "format": FLEET_SUMMARY_FORMAT,

@@ -41,6 +41,7 @@ from uavmrta.fleet.transport import (
 from uavmrta.mission.geo import enu_to_geodetic_fast
 from uavmrta.sim.flight_logs import write_outputs
 from uavmrta.sim.simulator import (
+    ExitStatus,
     FlightCore,
     Neighbours,
     SimulationParams,
@@ -240,11 +241,11 @@ class Vehicle:
         """Write the track log through to disk (a killed process keeps what was flushed)."""
         self._track_file.flush()
 
-    def finish(self, status: str | None = None) -> dict[str, Any]:
+    def finish(self, status: ExitStatus | None = None) -> dict[str, Any]:
         """End the flight, write the logs, close everything; return this UAV's summary.
 
         Args:
-            status: a status that replaces the core's (e.g. ``interrupted``), or None.
+            status: a status that replaces the core's (e.g. `ExitStatus.INTERRUPTED`), or None.
         """
         core, cfg = self.core, self.config
         if core.all_done:
@@ -322,7 +323,7 @@ def fly_vehicle(
         start = max(float(clock.start_wall.value), time.time())
     else:
         start = time.time()
-    status = None
+    status: ExitStatus | None = None
     flushed = time.monotonic()
     core = vehicle.core
     while vehicle.flying:
@@ -330,7 +331,7 @@ def fly_vehicle(
             vehicle.flush()
             os.kill(os.getpid(), signal.SIGKILL)
         if clock is not None and clock.stop.is_set():
-            status = "interrupted"
+            status = ExitStatus.INTERRUPTED
             break
         vehicle.tick(time.monotonic())
         # Pace to the wall clock: step k ends at start + k dt / speed.
@@ -345,7 +346,7 @@ def fly_vehicle(
             parent = multiprocessing.parent_process()
             if clock is not None and parent is not None and not parent.is_alive():
                 logger.error("parent process gone: stopping")
-                status = "interrupted"
+                status = ExitStatus.INTERRUPTED
                 break
     return vehicle.finish(status)
 

@@ -61,9 +61,19 @@ FloatArray = NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
 
-MISSION_COMPLETE = "mission complete"
-BATTERY_DEPLETED = "battery depleted"
-TIMEOUT = "timeout"
+
+class ExitStatus(enum.Enum):
+    """How a UAV's run ended; the value is the word the logs and summaries carry (``.value``).
+
+    The batch simulator ends each UAV with one of the first three; a fleet adds the last two
+    (`uavmrta.fleet`), for a UAV process stopped from outside or one that died.
+    """
+
+    MISSION_COMPLETE = "mission complete"  # landed on its pad after its last stop
+    BATTERY_DEPLETED = "battery depleted"  # the pack's energy ran out: motors off where it was
+    TIMEOUT = "timeout"  # still flying at the time limit
+    INTERRUPTED = "interrupted"  # its fleet process was told to stop (Ctrl-C, parent gone)
+    LOST = "lost"  # its fleet process died without writing its logs
 
 
 class Phase(enum.IntEnum):
@@ -147,7 +157,7 @@ class _Uav:
     centre: FloatArray = field(default_factory=lambda: np.zeros(3))
     mark_t: float = 0.0
     mark_wh: float = 0.0
-    status: str = ""
+    status: ExitStatus | None = None
     end_t: float = 0.0
     holding: bool = False
     hold: FloatArray = field(default_factory=lambda: np.zeros(3))
@@ -484,7 +494,7 @@ class FlightCore:
             for k in np.flatnonzero(depleted).tolist():
                 u = self.uavs[k]
                 if u.phase != Phase.DONE:
-                    u.phase, u.status, u.end_t = Phase.DONE, BATTERY_DEPLETED, self.t_s
+                    u.phase, u.status, u.end_t = Phase.DONE, ExitStatus.BATTERY_DEPLETED, self.t_s
                     guide.phase[k] = Phase.DONE
                     logger.warning("%s: battery depleted at t = %.1f s", u.route.robot_id, u.end_t)
         if self.step_count % self._sample_every == 0:
@@ -497,7 +507,7 @@ class FlightCore:
             self._record_sample()
         for u in self.uavs:
             if u.phase != Phase.DONE:
-                u.status, u.end_t = TIMEOUT, end_t
+                u.status, u.end_t = ExitStatus.TIMEOUT, end_t
                 logger.warning("%s: timeout at t = %.1f s", u.route.robot_id, end_t)
 
     def result(self, document: Mapping[str, Any], seed: int | None) -> SimulationResult:
@@ -520,7 +530,7 @@ class FlightCore:
             "contour_scale": self.contour_scale,
             "robots": {
                 u.route.robot_id: {
-                    "status": u.status,
+                    "status": u.status.value if u.status is not None else "",
                     "energy_wh": float(energy[i]),
                     "flight_time_s": round_time(u.end_t),
                     "planned_cost": float(sum(leg.planned_cost for leg in u.route.legs)),
@@ -700,7 +710,7 @@ def _advance(
     if u.phase == Phase.LAND and landed:
         depot = route.legs[u.leg].target
         legs.append(_leg_record(u, depot, depot, 0.0, t, energy_wh, mission, "landing"))
-        u.phase, u.status, u.end_t = Phase.DONE, MISSION_COMPLETE, t
+        u.phase, u.status, u.end_t = Phase.DONE, ExitStatus.MISSION_COMPLETE, t
         return True
     return False
 
