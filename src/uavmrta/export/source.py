@@ -24,8 +24,8 @@ from uavmrta.mission.load import mission_from_document
 from uavmrta.mission.model import Mission
 from uavmrta.planning.plan_file import read_plan
 from uavmrta.planning.verify import verify_plan_file
+from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.route import RobotRoute, inspection_contour, robot_routes
-from uavmrta.sim.simulator import SimulationParams
 
 #: MAVLink commands (common.xml, MAV_CMD) and frames (MAV_FRAME) the exports use.
 MAV_CMD_NAV_WAYPOINT = 16

@@ -32,9 +32,9 @@ from uavmrta.fleet.mesh import DEFAULT_TIMEOUT_S
 from uavmrta.fleet.packet import PACKET_FORMAT, PACKET_VERSION
 from uavmrta.fleet.transport import DEFAULT_GROUP, DEFAULT_IFACE, DEFAULT_PORT, DEFAULT_TTL
 from uavmrta.fleet.vehicle import VehicleConfig, spawn_context, vehicle_process
+from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.simulator import (
     ExitStatus,
-    SimulationParams,
     default_max_time_s,
     plan_routes,
 )

@@ -40,11 +40,11 @@ from uavmrta.fleet.transport import (
 )
 from uavmrta.mission.geo import enu_to_geodetic_fast
 from uavmrta.sim.flight_logs import write_outputs
+from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.simulator import (
     ExitStatus,
     FlightCore,
     Neighbours,
-    SimulationParams,
     default_max_time_s,
     plan_routes,
 )

@@ -25,7 +25,8 @@ from uavmrta.report import figures as fig
 from uavmrta.report.analysis import correlations, experiment_numbers, sequences
 from uavmrta.report.html import write_report
 from uavmrta.sim.flight_logs import FlightLogs, read_flight_logs, write_outputs
-from uavmrta.sim.simulator import SimulationParams, simulate_plan
+from uavmrta.sim.params import SimulationParams
+from uavmrta.sim.simulator import simulate_plan
 
 Stage = Callable[[str], None]
 """Called with the name of each stage as it starts, for a progress display."""

@@ -29,15 +29,13 @@ from numpy.typing import NDArray
 from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic
 from uavmrta.mission.load import mission_from_document
 from uavmrta.mission.model import Mission
-from uavmrta.sim.airframe import F450_CLASS, STANDARD_GRAVITY_M_S2, Airframe
+from uavmrta.sim.airframe import STANDARD_GRAVITY_M_S2
 from uavmrta.sim.avoidance import (
-    DEFAULT_REPULSIVE_SPEED_M_S,
-    DEFAULT_SAFETY_DISTANCE_M,
     repulsive_velocity,
 )
 from uavmrta.sim.battery import Battery, VoltageMonitor
 from uavmrta.sim.control import CascadedController, ControllerGains
-from uavmrta.sim.dynamics import AttitudeCommand, GpsNoiseParams, GustParams, MultirotorDynamics
+from uavmrta.sim.dynamics import AttitudeCommand, GustParams, MultirotorDynamics
 from uavmrta.sim.flight_logs import (
     InspectionEvent,
     LegRecord,
@@ -46,10 +44,10 @@ from uavmrta.sim.flight_logs import (
     round_time,
     timeseries_from_samples,
 )
+from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.power import ZENG2019_TABLE1, RotaryWingPower
 from uavmrta.sim.route import (
     DEFAULT_CLEARANCE_FRACTION,
-    DEFAULT_CONTOUR_CLEARANCE_M,
     RobotRoute,
     inspection_contour,
     robot_routes,
@@ -85,46 +83,6 @@ class Phase(enum.IntEnum):
     INSPECT = 3
     LAND = 4
     DONE = 5
-
-
-@dataclass(frozen=True)
-class SimulationParams:
-    """Tunables of the batch simulator, SI units.
-
-    Attributes:
-        sample_rate_hz: rate of the recorded time series, Hz.
-        waypoint_acceptance_m: horizontal distance at which a transit waypoint counts as
-            reached and the next one becomes the target, m (about the 5 m/s UAV's braking
-            distance with the controller's D-bar of 5 m, so it turns without stopping).
-        arrival_tolerance_m: distance to a contour entry point or to the pad (horizontal) at
-            which the UAV counts as there, m.
-        altitude_tolerance_m: height error at which the take-off is over, m.
-        inspection_speed_m_s: speed along a site contour while inspecting, m/s.
-        descent_speed_m_s: landing descent rate, m/s (the target stays this far below the
-            measured height, so GPS height bias cannot leave the UAV hovering above the pad).
-        safety_distance_m: the avoidance D-bar, m; also the least pad spacing at the depot.
-        repulsive_speed_m_s: the avoidance V-bar, m/s.
-        clearance_m: waypoint shortcut clearance from blocked cells, m (None: route default).
-        contour_clearance_m: least distance of a flown inspection contour from blocked cells,
-            m; a site contour closer to a wall is shrunk to fit (`inspection_contour`).
-        airframe: the vehicle constants.
-        gains: the controller's gains; the cruise speed is replaced per robot by its speed.
-        gps: GPS noise (None: u-blox M8-like defaults).
-    """
-
-    sample_rate_hz: float = 2.0
-    waypoint_acceptance_m: float = 3.0
-    arrival_tolerance_m: float = 1.0
-    altitude_tolerance_m: float = 1.0
-    inspection_speed_m_s: float = 2.0
-    descent_speed_m_s: float = 1.0
-    safety_distance_m: float = DEFAULT_SAFETY_DISTANCE_M
-    repulsive_speed_m_s: float = DEFAULT_REPULSIVE_SPEED_M_S
-    clearance_m: float | None = None
-    contour_clearance_m: float = DEFAULT_CONTOUR_CLEARANCE_M
-    airframe: Airframe = F450_CLASS
-    gains: ControllerGains = field(default_factory=ControllerGains)
-    gps: GpsNoiseParams | None = None
 
 
 @dataclass
