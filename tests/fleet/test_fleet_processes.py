@@ -22,7 +22,8 @@ from fleet_support import PACKET, free_udp_port, minmax_plan_document, skip_with
 
 from uavmrta.fleet.runner import FleetConfig, run_fleet
 from uavmrta.fleet.transport import DEFAULT_GROUP
-from uavmrta.sim.simulator import ExitStatus, simulate_plan
+from uavmrta.sim.mission_state import ExitStatus
+from uavmrta.sim.simulator import simulate_plan
 
 SPEED = 30.0
 #: Least true 3-D distance between two airborne UAVs the fleet must hold, m: the batch

@@ -15,7 +15,8 @@ from fleet_support import minmax_plan_document
 
 from uavmrta.fleet.transport import LocalBus
 from uavmrta.fleet.vehicle import Vehicle, VehicleConfig
-from uavmrta.sim.simulator import ExitStatus, simulate_plan
+from uavmrta.sim.mission_state import ExitStatus
+from uavmrta.sim.simulator import simulate_plan
 
 
 @pytest.fixture(scope="module")

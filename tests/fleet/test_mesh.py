@@ -16,7 +16,7 @@ from uavmrta.fleet.transport import (
     MulticastTransport,
 )
 from uavmrta.mission.geo import GeoOrigin, geodetic_to_enu
-from uavmrta.sim.simulator import Phase
+from uavmrta.sim.mission_state import Phase
 
 ORIGIN = GeoOrigin(48.123, -1.5, 60.0)
 SITES = {"a0": 0, "a7": 7, "a8": 8}

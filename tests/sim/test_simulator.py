@@ -18,8 +18,9 @@ from uavmrta.planning.plan_file import plan_document
 from uavmrta.planning.planner import solve
 from uavmrta.sim.dynamics import GpsNoiseParams
 from uavmrta.sim.flight_logs import SimulationResult, TimeSeries, write_outputs
+from uavmrta.sim.mission_state import ExitStatus
 from uavmrta.sim.params import SimulationParams
-from uavmrta.sim.simulator import ExitStatus, simulate_plan
+from uavmrta.sim.simulator import simulate_plan
 
 #: Least 3-D distance between two airborne UAVs the Laugui MinMax run holds, m: half the
 #: avoidance D-bar. The field starts pushing at D-bar and two UAVs closing at cruise speed need

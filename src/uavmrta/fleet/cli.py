@@ -99,7 +99,7 @@ def fleet(
     from uavmrta.fleet.transport import multicast_problem
     from uavmrta.planning.plan_file import read_plan
     from uavmrta.planning.verify import verify_plan_file
-    from uavmrta.sim.simulator import ExitStatus
+    from uavmrta.sim.mission_state import ExitStatus
 
     if speed <= 0.0:
         raise click.BadParameter("must be > 0", param_hint="--speed")

@@ -21,7 +21,8 @@ import numpy as np
 
 from uavmrta.fleet.packet import PacketError, TelemetryPacket
 from uavmrta.mission.geo import GeoOrigin, geodetic_to_enu
-from uavmrta.sim.simulator import Neighbours, Phase
+from uavmrta.sim.mission_state import Phase
+from uavmrta.sim.simulator import Neighbours
 
 logger = logging.getLogger(__name__)
 

@@ -32,12 +32,9 @@ from uavmrta.fleet.mesh import DEFAULT_TIMEOUT_S
 from uavmrta.fleet.packet import PACKET_FORMAT, PACKET_VERSION
 from uavmrta.fleet.transport import DEFAULT_GROUP, DEFAULT_IFACE, DEFAULT_PORT, DEFAULT_TTL
 from uavmrta.fleet.vehicle import VehicleConfig, spawn_context, vehicle_process
+from uavmrta.sim.mission_state import ExitStatus
 from uavmrta.sim.params import SimulationParams
-from uavmrta.sim.simulator import (
-    ExitStatus,
-    default_max_time_s,
-    plan_routes,
-)
+from uavmrta.sim.simulator import default_max_time_s, plan_routes
 
 logger = logging.getLogger(__name__)
 

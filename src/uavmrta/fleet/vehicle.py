@@ -40,9 +40,9 @@ from uavmrta.fleet.transport import (
 )
 from uavmrta.mission.geo import enu_to_geodetic_fast
 from uavmrta.sim.flight_logs import write_outputs
+from uavmrta.sim.mission_state import ExitStatus
 from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.simulator import (
-    ExitStatus,
     FlightCore,
     Neighbours,
     default_max_time_s,
@@ -257,7 +257,7 @@ class Vehicle:
             self.mav.close()
         core.finish()
         if status is not None:
-            core.uavs[0].status = status
+            core.state.status[0] = status
         self._track_file.close()
         result = core.result(cfg.document, cfg.seed)
         write_outputs(result, self.out)
@@ -356,7 +356,7 @@ def _packet(config: VehicleConfig, core: FlightCore, route: Any, seq: int) -> Te
     mp = core.dynamics.measured_position[0]
     lat, lon, alt = (float(x) for x in enu_to_geodetic_fast(mp[0], mp[1], mp[2], core.origin))
     state, site = core.mission_state(0)
-    u = core.uavs[0]
+    leg = core.state.leg[0]
     ve, vn, vu = (float(v) for v in core.dynamics.measured_velocity[0])
     return TelemetryPacket(
         group=config.group_id,
@@ -372,8 +372,8 @@ def _packet(config: VehicleConfig, core: FlightCore, route: Any, seq: int) -> Te
         airborne=not bool(core.dynamics.landed[0]) and state != "done",
         state=state,
         site=core.mission.sites[site].id if site is not None else None,
-        stop=u.leg,
-        tasks=tuple(route.stops[u.leg][1]) if u.leg < len(route.stops) else (),
+        stop=leg,
+        tasks=tuple(route.stops[leg][1]) if leg < len(route.stops) else (),
     )
 
 

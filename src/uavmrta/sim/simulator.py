@@ -1,13 +1,17 @@
-"""Batch simulation of a whole plan: every UAV flown together at a fixed step.
+"""Batch simulation of a whole plan: every UAV flown together at a fixed step, by the flight core.
 
-The plan file (with its embedded mission) gives each robot's route (`uavmrta.sim.route`). All
-UAVs are stepped as numpy arrays through the existing components: the cascaded controller
-(`sim.control`), the multirotor dynamics with wind and GPS (`sim.dynamics`), the repulsive field
-(`sim.avoidance`, fed the GPS-measured positions, as on the real vehicles), the propulsion power
-(`sim.power`) and the battery (`sim.battery`). A small state machine per UAV chooses the target
-point: take-off above its pad, transit along the smoothed waypoints, inspection of each stop
-(reach the site's Fourier contour, follow it one full turn facing the centre, record its tasks),
-return, landing. A run ends for each UAV with a status in words.
+The plan file (with its embedded mission) gives each robot's route (`uavmrta.sim.route`).
+`FlightCore` steps all UAVs as numpy arrays through the existing components: the cascaded
+controller (`sim.control`), the multirotor dynamics with wind and GPS (`sim.dynamics`), the
+repulsive field (`sim.avoidance`, fed the GPS-measured positions, as on the real vehicles), the
+propulsion power (`sim.power`) and the battery (`sim.battery`). A small state machine per UAV
+(`sim.mission_state`) chooses the target point: take-off above its pad, transit along the
+smoothed waypoints, inspection of each stop (reach the site's Fourier contour, follow it one
+full turn facing the centre, record its tasks), return, landing; the site holds
+(`sim.site_holds`) keep one UAV at a site at a time. A run ends for each UAV with an
+`ExitStatus`, its value a status in words. `simulate_plan` flies a whole plan in one core and
+returns its records (`sim.flight_logs`, which writes them); a fleet process flies one UAV in a
+core of its own (`uavmrta.fleet`).
 
 Everything random comes from one ``numpy.random.Generator`` seeded by ``seed``: same plan, same
 seed, same result.
@@ -15,7 +19,6 @@ seed, same result.
 
 from __future__ import annotations
 
-import enum
 import logging
 import math
 from collections.abc import Mapping
@@ -26,24 +29,16 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic
+from uavmrta.mission.geo import GeoOrigin
 from uavmrta.mission.load import mission_from_document
 from uavmrta.mission.model import Mission
 from uavmrta.sim.airframe import STANDARD_GRAVITY_M_S2
-from uavmrta.sim.avoidance import (
-    repulsive_velocity,
-)
+from uavmrta.sim.avoidance import repulsive_velocity
 from uavmrta.sim.battery import Battery, VoltageMonitor
 from uavmrta.sim.control import CascadedController, ControllerGains
 from uavmrta.sim.dynamics import AttitudeCommand, GustParams, MultirotorDynamics
-from uavmrta.sim.flight_logs import (
-    InspectionEvent,
-    LegRecord,
-    Sample,
-    SimulationResult,
-    round_time,
-    timeseries_from_samples,
-)
+from uavmrta.sim.flight_logs import Sample, SimulationResult, round_time, timeseries_from_samples
+from uavmrta.sim.mission_state import ExitStatus, MissionState, Phase
 from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.power import ZENG2019_TABLE1, RotaryWingPower
 from uavmrta.sim.route import (
@@ -51,110 +46,13 @@ from uavmrta.sim.route import (
     RobotRoute,
     inspection_contour,
     robot_routes,
-    segment_clearance_ok,
 )
-from uavmrta.sim.shapes import FourierContour, signature_kernel
+from uavmrta.sim.shapes import FourierContour
+from uavmrta.sim.site_holds import update_holds, yield_sites
 
 FloatArray = NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
-
-
-class ExitStatus(enum.Enum):
-    """How a UAV's run ended; the value is the word the logs and summaries carry (``.value``).
-
-    The batch simulator ends each UAV with one of the first three; a fleet adds the last two
-    (`uavmrta.fleet`), for a UAV process stopped from outside or one that died.
-    """
-
-    MISSION_COMPLETE = "mission complete"  # landed on its pad after its last stop
-    BATTERY_DEPLETED = "battery depleted"  # the pack's energy ran out: motors off where it was
-    TIMEOUT = "timeout"  # still flying at the time limit
-    INTERRUPTED = "interrupted"  # its fleet process was told to stop (Ctrl-C, parent gone)
-    LOST = "lost"  # its fleet process died without writing its logs
-
-
-class Phase(enum.IntEnum):
-    """Where a UAV is in its mission."""
-
-    TAKEOFF = 0
-    TRANSIT = 1
-    APPROACH = 2
-    INSPECT = 3
-    LAND = 4
-    DONE = 5
-
-
-@dataclass
-class _World:
-    """What the state machine reads and appends to, shared by all UAVs of a run."""
-
-    mission: Mission
-    params: SimulationParams
-    origin: GeoOrigin
-    clearance_m: float
-    contours: dict[int, FourierContour]
-    legs: list[LegRecord]
-    events: list[InspectionEvent]
-    uavs: list[_Uav] = field(default_factory=list)
-    #: Sites that UAVs flown elsewhere approach or inspect: site index -> (phase, robot index).
-    remote_sites: dict[int, tuple[int, int]] = field(default_factory=dict)
-
-
-@dataclass
-class _Uav:
-    """Mutable mission state of one UAV (the per-UAV part of the state machine)."""
-
-    route: RobotRoute
-    phase: Phase = Phase.TAKEOFF
-    leg: int = 0
-    waypoint: int = 1
-    beta: float = 0.0
-    turned: float = 0.0
-    contour: FourierContour | None = None
-    centre: FloatArray = field(default_factory=lambda: np.zeros(3))
-    mark_t: float = 0.0
-    mark_wh: float = 0.0
-    status: ExitStatus | None = None
-    end_t: float = 0.0
-    holding: bool = False
-    hold: FloatArray = field(default_factory=lambda: np.zeros(3))
-    hold_t: float = 0.0
-    hold_wh: float = 0.0
-
-
-@dataclass
-class _Guidance:
-    """The state machine's per-UAV set-point inputs as arrays, for the compiled per-step kernels.
-
-    `_sync` writes row i from UAV i's `_Uav` after each of its transitions; between them the
-    kernels read these and advance ``beta`` and ``turned`` along the contour.
-
-    Attributes:
-        phase: `Phase` of each UAV, (N,).
-        goal: the point flown to in TAKEOFF and TRANSIT (pad or waypoint, at the route's
-            altitude) and the pad in LAND, ENU m, (N, 3).
-        ref: the contour's reference point (APPROACH, INSPECT; in TRANSIT that of the next
-            stop, if any), ENU m, (N, 3).
-        coefficients: that contour's Fourier coefficients, zero-padded to a common K, (N, K+1).
-        beta: bearing on the contour, rad, (N,).
-        turned: angle turned since the inspection started, rad, (N,).
-        last: whether the TRANSIT goal is the leg's last waypoint, (N,).
-        has_stop: whether that last waypoint is a site to inspect (else the depot), (N,).
-        hold_radius: in TRANSIT towards a site another UAV is inspecting, the distance from
-            its reference point at which to stop and wait, m; 0 when the site is free, -1
-            while already waiting, (N,).
-    """
-
-    phase: NDArray[np.int64]
-    goal: FloatArray
-    ref: FloatArray
-    coefficients: NDArray[np.complex128]
-    beta: FloatArray
-    turned: FloatArray
-    last: NDArray[np.bool_]
-    has_stop: NDArray[np.bool_]
-    hold_radius: FloatArray
 
 
 @dataclass(frozen=True)
@@ -197,7 +95,8 @@ class FlightCore:
         routes: the routes flown here, one per UAV.
         dt: step, s; ``step_count`` steps were taken, so the time is ``step_count * dt`` s.
         dynamics, battery, monitor: the components (state of the N UAVs).
-        uavs: each UAV's mission state; ``legs`` and ``events`` what they recorded.
+        state: each UAV's mission state (`MissionState`), with the legs and inspection events
+            the UAVs recorded.
     """
 
     def __init__(
@@ -232,7 +131,6 @@ class FlightCore:
             mission.georef.latitude, mission.georef.longitude, mission.georef.altitude
         )
         n = self.n = len(routes)
-        self.uavs = [_Uav(r) for r in routes]
         start = np.array([[*r.pad, 0.0] for r in routes]).reshape(n, 3)
         first_yaw = [_bearing(r.legs[0].waypoints[0], r.legs[0].waypoints[-1]) for r in routes]
         self.dynamics = MultirotorDynamics(
@@ -261,8 +159,6 @@ class FlightCore:
         ).reshape(-1, 3)
         self._sample_every = max(1, round(1.0 / (p.sample_rate_hz * dt)))
         self.samples: list[Sample] = []
-        self.legs: list[LegRecord] = []
-        self.events: list[InspectionEvent] = []
         self.min_separation_m = math.inf
         self.incursion_steps = np.zeros(n, dtype=np.int64)
         clear = (
@@ -286,22 +182,7 @@ class FlightCore:
                             site.id,
                             100 * scale,
                         )
-        self._world = _World(mission, p, self.origin, clear, contours, self.legs, self.events)
-        self._world.uavs = self.uavs
-        width = max((c.coefficients.size for c in contours.values()), default=1)
-        self._guide = _Guidance(
-            phase=np.zeros(n, dtype=np.int64),
-            goal=np.zeros((n, 3)),
-            ref=np.zeros((n, 3)),
-            coefficients=np.zeros((n, width), dtype=complex),
-            beta=np.zeros(n),
-            turned=np.zeros(n),
-            last=np.zeros(n, dtype=bool),
-            has_stop=np.zeros(n, dtype=bool),
-            hold_radius=np.zeros(n),
-        )
-        for i, u in enumerate(self.uavs):
-            _sync(self._guide, i, u, self._world)
+        self.state = MissionState(mission, routes, p, self.origin, contours, clear)
         self._blocked = np.ascontiguousarray(grid.blocked, dtype=bool)
         self._flags = np.zeros(n, dtype=bool)
         self._target, self._yaw_sp, self._ff = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
@@ -316,12 +197,12 @@ class FlightCore:
     @property
     def phase(self) -> NDArray[np.int64]:
         """Return each UAV's `Phase`, (N,)."""
-        return self._guide.phase
+        return self.state.phase
 
     @property
     def all_done(self) -> bool:
         """Return whether every UAV has ended its run (landed, depleted or timed out)."""
-        return bool((self._guide.phase == Phase.DONE).all())
+        return bool((self.state.phase == Phase.DONE).all())
 
     @property
     def reported_battery_percent(self) -> FloatArray:
@@ -334,15 +215,7 @@ class FlightCore:
         The words: ``takeoff``, ``transit``, ``wait`` (outside a busy site), ``approach``,
         ``inspect``, ``land``, ``done``; the site is None on the way home and before or after.
         """
-        u = self.uavs[i]
-        site = u.route.stops[u.leg][0] if u.leg < len(u.route.stops) else None
-        if u.phase == Phase.TAKEOFF:
-            return "takeoff", None
-        if u.phase == Phase.TRANSIT:
-            return ("wait" if u.holding else "transit"), site
-        if u.phase in (Phase.APPROACH, Phase.INSPECT):
-            return u.phase.name.lower(), site
-        return u.phase.name.lower(), None
+        return self.state.describe(i)
 
     def step(self, neighbours: Neighbours | None = None) -> None:
         """Advance every UAV by one step of ``dt`` s.
@@ -350,44 +223,31 @@ class FlightCore:
         Args:
             neighbours: UAVs flown elsewhere (None: nobody else). They push these UAVs away by
                 the same field as the UAVs flown here push each other, and a site one of them
-                approaches or inspects is busy (see `_update_holds`).
+                approaches or inspects is busy (see `sim.site_holds`).
         """
-        p, dyn, guide, world, dt, n = (
-            self.params, self.dynamics, self._guide, self._world, self.dt, self.n
-        )  # fmt: skip
+        p, dyn, ms, dt, n = self.params, self.dynamics, self.state, self.dt, self.n
         origin, battery = self.origin, self.battery
         controllers, flags = self._controllers, self._flags
         target, yaw_sp, feed_forward = self._target, self._yaw_sp, self._ff
         g = STANDARD_GRAVITY_M_S2
         t = self.t_s
-        off = guide.phase == Phase.DONE
+        off = ms.phase == Phase.DONE
         mp, mv = dyn.measured_position, dyn.measured_velocity
         yaw = dyn.attitude[:, 2].copy()
-        if neighbours is not None and neighbours.sites != world.remote_sites:
-            world.remote_sites = dict(neighbours.sites)
-            _yield_sites(guide, world, mp, t, battery.energy_used_wh)
-            _update_holds(guide, world, t, battery.energy_used_wh)
-        _transition_due(
-            guide.phase, mp, dyn.landed, guide.goal, guide.ref, guide.coefficients, guide.beta,
-            guide.turned, guide.last, guide.has_stop, guide.hold_radius, p.altitude_tolerance_m,
-            p.waypoint_acceptance_m, p.arrival_tolerance_m, flags,
-        )  # fmt: skip
+        if neighbours is not None and neighbours.sites != ms.remote_sites:
+            ms.remote_sites = dict(neighbours.sites)
+            yield_sites(ms, mp, t, battery.energy_used_wh)
+            update_holds(ms, t, battery.energy_used_wh)
+        ms.transitions_due(mp, dyn.landed, flags)
         if flags.any():
             energy_wh = battery.energy_used_wh
             for i in np.flatnonzero(flags).tolist():
-                u = self.uavs[i]
-                u.beta, u.turned = float(guide.beta[i]), float(guide.turned[i])
-                if _advance(u, mp[i], bool(dyn.landed[i]), t, float(energy_wh[i]), world):
+                if ms.advance(i, mp[i], bool(dyn.landed[i]), t, float(energy_wh[i])):
                     for idx, ctrl in controllers:
                         ctrl.reset(idx == i)
-                _sync(guide, i, u, world)
-            _update_holds(guide, world, t, energy_wh)
-            off = guide.phase == Phase.DONE
-        _setpoints(
-            guide.phase, mp, yaw, guide.goal, guide.ref, guide.coefficients, guide.beta,
-            guide.turned, p.descent_speed_m_s, p.inspection_speed_m_s, dt, target, yaw_sp,
-            feed_forward,
-        )  # fmt: skip
+            update_holds(ms, t, energy_wh)
+            off = ms.phase == Phase.DONE
+        ms.setpoints(mp, yaw, dt, target, yaw_sp, feed_forward)
         active = ~(dyn.landed | off)
         offset = feed_forward
         obstacles = self._obstacles
@@ -450,11 +310,10 @@ class FlightCore:
         depleted = battery.depleted
         if depleted.any():
             for k in np.flatnonzero(depleted).tolist():
-                u = self.uavs[k]
-                if u.phase != Phase.DONE:
-                    u.phase, u.status, u.end_t = Phase.DONE, ExitStatus.BATTERY_DEPLETED, self.t_s
-                    guide.phase[k] = Phase.DONE
-                    logger.warning("%s: battery depleted at t = %.1f s", u.route.robot_id, u.end_t)
+                if ms.phase[k] != Phase.DONE:
+                    ms.end(k, ExitStatus.BATTERY_DEPLETED, self.t_s)
+                    robot = self.routes[k].robot_id
+                    logger.warning("%s: battery depleted at t = %.1f s", robot, ms.end_t[k])
         if self.step_count % self._sample_every == 0:
             self._record_sample()
 
@@ -463,14 +322,16 @@ class FlightCore:
         end_t = self.t_s
         if self.samples[-1].t_s != end_t:
             self._record_sample()
-        for u in self.uavs:
-            if u.phase != Phase.DONE:
-                u.status, u.end_t = ExitStatus.TIMEOUT, end_t
-                logger.warning("%s: timeout at t = %.1f s", u.route.robot_id, end_t)
+        ms = self.state
+        for i, route in enumerate(self.routes):
+            if ms.phase[i] != Phase.DONE:
+                ms.time_out(i, end_t)
+                logger.warning("%s: timeout at t = %.1f s", route.robot_id, end_t)
 
     def result(self, document: Mapping[str, Any], seed: int | None) -> SimulationResult:
         """Return the run as a `SimulationResult` (call `finish` first)."""
-        routes, uavs, events, battery = self.routes, self.uavs, self.events, self.battery
+        routes, ms, battery = self.routes, self.state, self.battery
+        events = ms.events
         timeseries = timeseries_from_samples(self.samples, routes, self.origin)
         tasks_planned = sum(len(s[1]) for r in routes for s in r.stops)
         energy = battery.energy_used_wh
@@ -487,18 +348,18 @@ class FlightCore:
             "obstacle_incursion_steps": int(self.incursion_steps.sum()),
             "contour_scale": self.contour_scale,
             "robots": {
-                u.route.robot_id: {
-                    "status": u.status.value if u.status is not None else "",
+                route.robot_id: {
+                    "status": _in_words(ms.status[i]),
                     "energy_wh": float(energy[i]),
-                    "flight_time_s": round_time(u.end_t),
-                    "planned_cost": float(sum(leg.planned_cost for leg in u.route.legs)),
+                    "flight_time_s": round_time(ms.end_t[i]),
+                    "planned_cost": float(sum(leg.planned_cost for leg in route.legs)),
                     "battery_percent": float(battery.soc_percent[i]),
-                    "tasks_performed": sum(e.robot == u.route.robot_id for e in events),
+                    "tasks_performed": sum(e.robot == route.robot_id for e in events),
                 }
-                for i, u in enumerate(uavs)
+                for i, route in enumerate(routes)
             },
         }
-        return SimulationResult(timeseries, self.legs, events, summary, routes)
+        return SimulationResult(timeseries, ms.legs, events, summary, routes)
 
     def _record_sample(self) -> None:
         # The voltage monitor runs at the sample rate on the mean power since the last sample:
@@ -581,130 +442,9 @@ def default_max_time_s(
     return 3.0 * longest + 120.0
 
 
-def _advance(
-    u: _Uav, position: FloatArray, landed: bool, t: float, energy_wh: float, world: _World
-) -> bool:
-    """Move one UAV's state machine on from its measured position; return if the phase changed."""
-    mission, p, clearance_m = world.mission, world.params, world.clearance_m
-    legs, events = world.legs, world.events
-    route = u.route
-    alt = route.altitude_m
-    if u.phase == Phase.TAKEOFF:
-        if abs(position[2] - alt) <= p.altitude_tolerance_m:
-            depot = route.legs[0].origin
-            legs.append(_leg_record(u, depot, depot, 0.0, t, energy_wh, mission, "takeoff"))
-            u.mark_t, u.mark_wh = t, energy_wh
-            _start_leg(u, position, mission.grid, clearance_m)
-            return True
-        return False
-    if u.phase == Phase.TRANSIT:
-        wps = route.legs[u.leg].waypoints
-        horizontal = float(np.hypot(*(wps[u.waypoint] - position[:2])))
-        last = u.waypoint == wps.shape[0] - 1
-        if not last:
-            if horizontal <= p.waypoint_acceptance_m:
-                u.waypoint += 1
-            return False
-        if u.leg < len(route.stops):
-            if _site_busy(world, u, route.stops[u.leg][0]):
-                if not u.holding:  # wait here, out of the inspecting UAV's safety sphere
-                    u.holding, u.hold = True, np.array([position[0], position[1], alt])
-                    u.hold_t, u.hold_wh = t, energy_wh
-                return False
-            site = mission.sites[route.stops[u.leg][0]]
-            contour = world.contours[route.stops[u.leg][0]]
-            ref = contour.reference_point(np.array([*mission.grid.centre_m(site.cell), alt]))
-            rel = position[:2] - ref[:2]
-            beta = math.atan2(rel[1], rel[0])
-            reach = float(contour.radius_at(beta)) + p.waypoint_acceptance_m
-            if float(np.hypot(*rel)) <= reach or horizontal <= p.arrival_tolerance_m:
-                u.contour, u.centre, u.beta, u.phase = contour, ref, beta, Phase.APPROACH
-                return True
-            return False
-        if horizontal <= p.arrival_tolerance_m:
-            leg = route.legs[u.leg]
-            legs.append(
-                _leg_record(u, leg.origin, leg.target, leg.planned_cost, t, energy_wh, mission)
-            )
-            u.mark_t, u.mark_wh = t, energy_wh
-            u.phase = Phase.LAND
-            return True
-        return False
-    if u.phase == Phase.APPROACH:
-        assert u.contour is not None
-        entry = u.contour.point_at(u.beta, u.centre[:2] - np.asarray(u.contour.centroid_offset_xy))
-        if float(np.linalg.norm(entry - position[:2])) <= p.arrival_tolerance_m:
-            leg = route.legs[u.leg]
-            legs.append(
-                _leg_record(u, leg.origin, leg.target, leg.planned_cost, t, energy_wh, mission)
-            )
-            u.phase, u.turned, u.mark_t, u.mark_wh = Phase.INSPECT, 0.0, t, energy_wh
-            return True
-        return False
-    if u.phase == Phase.INSPECT:
-        if u.turned >= 2.0 * math.pi:
-            site_index, tasks, measurements = route.stops[u.leg]
-            lat, lon, h = enu_to_geodetic(position[0], position[1], position[2], world.origin)
-            for task, q in zip(tasks, measurements, strict=True):
-                events.append(
-                    InspectionEvent(
-                        robot=route.robot_id,
-                        site=mission.sites[site_index].id,
-                        measurement=q,
-                        task=task,
-                        t_s=round_time(t),
-                        lat_deg=float(lat),
-                        lon_deg=float(lon),
-                        alt_m=float(h),
-                        duration_s=round_time(t - u.mark_t),
-                        energy_wh=energy_wh - u.mark_wh,
-                    )
-                )
-            u.leg += 1
-            _start_leg(u, position, mission.grid, clearance_m)
-            u.mark_t, u.mark_wh = t, energy_wh
-            return True
-        return False
-    if u.phase == Phase.LAND and landed:
-        depot = route.legs[u.leg].target
-        legs.append(_leg_record(u, depot, depot, 0.0, t, energy_wh, mission, "landing"))
-        u.phase, u.status, u.end_t = Phase.DONE, ExitStatus.MISSION_COMPLETE, t
-        return True
-    return False
-
-
-def _start_leg(u: _Uav, position: FloatArray, grid: Any, clearance_m: float) -> None:
-    # Re-shortcut from where the UAV actually is (a contour point, not the site centre the leg
-    # was smoothed from): the farthest waypoint it sees with clearance, else the next one.
-    wps = u.route.legs[u.leg].waypoints
-    u.waypoint = 1
-    for j in range(wps.shape[0] - 1, 1, -1):
-        if segment_clearance_ok(grid, position[:2], wps[j], clearance_m):
-            u.waypoint = j
-            break
-    u.phase = Phase.TRANSIT
-
-
-def _leg_record(
-    u: _Uav,
-    origin: int,
-    target: int,
-    cost: float,
-    t: float,
-    energy_wh: float,
-    mission: Mission,
-    kind: str = "transit",
-) -> LegRecord:
-    record = LegRecord(
-        robot=u.route.robot_id,
-        origin=mission.sites[origin].id,
-        target=mission.sites[target].id,
-        planned_cost=cost,
-        flight_time_s=round_time(t - u.mark_t),
-        energy_wh=float(energy_wh - u.mark_wh),
-        kind=kind,
-    )
-    return record
+def _in_words(status: ExitStatus | None) -> str:
+    # The summary's word for how a UAV's run ended ("" while it goes on).
+    return status.value if status is not None else ""
 
 
 def _bearing(a: FloatArray, b: FloatArray) -> float:
@@ -716,214 +456,6 @@ def _with_speed(gains: ControllerGains, speed: float) -> ControllerGains:
     from dataclasses import replace
 
     return replace(gains, max_speed_xy_m_s=speed)
-
-
-def _sync(guide: _Guidance, i: int, u: _Uav, world: _World) -> None:
-    """Write UAV i's row of the guidance arrays from its state machine."""
-    route, mission = u.route, world.mission
-    alt = route.altitude_m
-    guide.phase[i] = int(u.phase)
-    guide.goal[i] = (*route.pad, alt)
-    guide.beta[i], guide.turned[i] = u.beta, u.turned
-    guide.last[i] = guide.has_stop[i] = False
-    contour: FourierContour | None = None
-    if u.phase == Phase.TRANSIT:
-        wps = route.legs[u.leg].waypoints
-        guide.goal[i] = u.hold if u.holding else (*wps[u.waypoint], alt)
-        guide.last[i] = u.waypoint == wps.shape[0] - 1
-        guide.has_stop[i] = u.leg < len(route.stops)
-        if guide.has_stop[i]:
-            site_index = route.stops[u.leg][0]
-            contour = world.contours[site_index]
-            centre = mission.grid.centre_m(mission.sites[site_index].cell)
-            guide.ref[i] = contour.reference_point(np.array([*centre, alt]))
-    elif u.phase in (Phase.APPROACH, Phase.INSPECT):
-        contour = u.contour
-        guide.ref[i] = u.centre
-    guide.coefficients[i] = 0.0
-    if contour is not None:
-        guide.coefficients[i, : contour.coefficients.size] = contour.coefficients
-
-
-def _site_busy(world: _World, u: _Uav, site_index: int) -> bool:
-    """Return whether another UAV is approaching or inspecting ``site_index`` right now."""
-    return site_index in world.remote_sites or any(
-        v is not u
-        and v.phase in (Phase.APPROACH, Phase.INSPECT)
-        and v.route.stops[v.leg][0] == site_index
-        for v in world.uavs
-    )
-
-
-def _yield_sites(
-    guide: _Guidance, world: _World, position: FloatArray, t: float, energy_wh: FloatArray
-) -> None:
-    """Send back to wait each UAV approaching a site that a UAV flown elsewhere has claimed first.
-
-    Two processes hear of each other's claim a packet period late, so both may start the
-    approach; the one inspecting already, or else the lower robot index, keeps the site. The
-    other holds on the bearing it came from, outside the keeper's safety sphere (as if it had
-    found the site busy on arrival). An approach records nothing, so undoing it loses nothing.
-    """
-    safety = world.params.safety_distance_m
-    for i, u in enumerate(world.uavs):
-        if u.phase != Phase.APPROACH:
-            continue
-        site_index = u.route.stops[u.leg][0]
-        claim = world.remote_sites.get(site_index)
-        if claim is None:
-            continue
-        phase, robot = claim
-        if phase not in (Phase.APPROACH, Phase.INSPECT):
-            continue  # held by one on its way out: the approach already under way goes on
-        if phase != Phase.INSPECT and robot > u.route.robot:
-            continue
-        assert u.contour is not None
-        radius = float(np.max(u.contour.radius_at(np.linspace(0.0, 2.0 * math.pi, 72))))
-        rel = position[i, :2] - u.centre[:2]
-        norm = float(np.hypot(*rel))
-        away = rel / norm if norm > 1e-9 else np.array([1.0, 0.0])
-        hold_xy = u.centre[:2] + away * (radius + safety + 1.0)
-        u.phase, u.waypoint = Phase.TRANSIT, u.route.legs[u.leg].waypoints.shape[0] - 1
-        u.holding, u.hold = True, np.array([hold_xy[0], hold_xy[1], u.route.altitude_m])
-        u.hold_t, u.hold_wh = t, float(energy_wh[i])
-        _sync(guide, i, u, world)
-        logger.info("%s: yields site %d to robot %d", u.route.robot_id, site_index, robot)
-
-
-def _update_holds(guide: _Guidance, world: _World, t: float, energy_wh: FloatArray) -> None:
-    """Set each UAV's hold radius from which sites are busy, and release the UAVs that wait for
-    a site that has become free (called after any transition, so never per step).
-
-    Two UAVs circling one site's contour together would come closer than any safety distance
-    (the contour is a few metres across), so the later one waits outside the safety sphere of
-    the one inspecting: the paper's field alone cannot keep them apart there.
-    """
-    safety = world.params.safety_distance_m
-    for i, u in enumerate(world.uavs):
-        guide.hold_radius[i] = 0.0
-        if u.phase != Phase.TRANSIT or u.leg >= len(u.route.stops):
-            continue
-        site_index = u.route.stops[u.leg][0]
-        busy = _site_busy(world, u, site_index)
-        if u.holding and not busy:
-            # The wait is its own record, and is taken out of the transit leg it interrupted:
-            # the planner's cost prices moving, not waiting for a site to become free.
-            u.holding = False
-            site = world.mission.sites[site_index].id
-            spent_wh = float(energy_wh[i]) - u.hold_wh
-            world.legs.append(
-                LegRecord(
-                    u.route.robot_id, site, site, 0.0, round_time(t - u.hold_t), spent_wh, "wait"
-                )
-            )
-            u.mark_t += t - u.hold_t
-            u.mark_wh += float(energy_wh[i]) - u.hold_wh
-            _sync(guide, i, u, world)
-        elif busy:
-            contour = world.contours[site_index]
-            radius = float(np.max(contour.radius_at(np.linspace(0.0, 2.0 * math.pi, 72))))
-            guide.hold_radius[i] = -1.0 if u.holding else radius + safety + 1.0
-
-
-@njit(cache=True)
-def _transition_due(
-    phase: NDArray[np.int64],
-    position: FloatArray,
-    landed: NDArray[np.bool_],
-    goal: FloatArray,
-    ref: FloatArray,
-    coefficients: NDArray[np.complex128],
-    beta: FloatArray,
-    turned: FloatArray,
-    last: NDArray[np.bool_],
-    has_stop: NDArray[np.bool_],
-    hold_radius: FloatArray,
-    altitude_tolerance_m: float,
-    waypoint_acceptance_m: float,
-    arrival_tolerance_m: float,
-    due: NDArray[np.bool_],
-) -> None:  # pragma: no cover - compiled
-    # Which UAVs `_advance` would move on this step (the same tests, on the guidance arrays).
-    for i in range(phase.size):
-        x, y, z = position[i, 0], position[i, 1], position[i, 2]
-        ph = phase[i]
-        ok = False
-        if ph == 0:  # TAKEOFF
-            ok = abs(z - goal[i, 2]) <= altitude_tolerance_m
-        elif ph == 1:  # TRANSIT
-            horizontal = math.hypot(goal[i, 0] - x, goal[i, 1] - y)
-            if not last[i]:
-                ok = horizontal <= waypoint_acceptance_m
-            elif has_stop[i] and hold_radius[i] < 0.0:
-                ok = False  # waiting for the site: `_update_holds` releases it
-            elif has_stop[i]:
-                rx, ry = x - ref[i, 0], y - ref[i, 1]
-                reach = signature_kernel(coefficients[i], math.atan2(ry, rx))
-                reach = max(reach + waypoint_acceptance_m, hold_radius[i])
-                ok = math.hypot(rx, ry) <= reach or horizontal <= arrival_tolerance_m
-            else:
-                ok = horizontal <= arrival_tolerance_m
-        elif ph == 2:  # APPROACH
-            d = signature_kernel(coefficients[i], beta[i])
-            ex = ref[i, 0] + d * math.cos(beta[i])
-            ey = ref[i, 1] + d * math.sin(beta[i])
-            ok = math.hypot(ex - x, ey - y) <= arrival_tolerance_m
-        elif ph == 3:  # INSPECT
-            ok = turned[i] >= 2.0 * math.pi
-        elif ph == 4:  # LAND
-            ok = landed[i]
-        due[i] = ok
-
-
-@njit(cache=True)
-def _setpoints(
-    phase: NDArray[np.int64],
-    position: FloatArray,
-    yaw: FloatArray,
-    goal: FloatArray,
-    ref: FloatArray,
-    coefficients: NDArray[np.complex128],
-    beta: FloatArray,
-    turned: FloatArray,
-    descent_speed_m_s: float,
-    inspection_speed_m_s: float,
-    dt: float,
-    target: FloatArray,
-    yaw_setpoint: FloatArray,
-    feed_forward: FloatArray,
-) -> None:  # pragma: no cover - compiled
-    # Each UAV's target point M (ENU m), yaw set-point (rad) and velocity feed-forward (m/s).
-    for i in range(phase.size):
-        ph = phase[i]
-        x, y, z = position[i, 0], position[i, 1], position[i, 2]
-        yaw_setpoint[i] = yaw[i]
-        feed_forward[i, 0] = feed_forward[i, 1] = feed_forward[i, 2] = 0.0
-        target[i, 0], target[i, 1], target[i, 2] = goal[i, 0], goal[i, 1], goal[i, 2]
-        if ph == 1:  # TRANSIT: face the waypoint unless (nearly) on it
-            if math.hypot(goal[i, 0] - x, goal[i, 1] - y) > 1.0:
-                yaw_setpoint[i] = math.atan2(goal[i, 1] - y, goal[i, 0] - x)
-        elif ph == 4:  # LAND: the target stays below the measured height (see the params)
-            target[i, 2] = z - descent_speed_m_s
-        elif ph == 2 or ph == 3:  # APPROACH / INSPECT, facing the contour's reference point
-            yaw_setpoint[i] = math.atan2(ref[i, 1] - y, ref[i, 0] - x)
-            b = beta[i]
-            d = signature_kernel(coefficients[i], b)
-            hx, hy = ref[i, 0] + d * math.cos(b), ref[i, 1] + d * math.sin(b)
-            if ph == 3:
-                # The contour point moves on at the inspection speed; its velocity is fed
-                # forward so the position loop tracks the curve instead of lagging behind it.
-                rate = inspection_speed_m_s / max(d, 0.5)
-                b += rate * dt
-                beta[i] = b
-                turned[i] += rate * dt
-                d = signature_kernel(coefficients[i], b)
-                ax, ay = ref[i, 0] + d * math.cos(b), ref[i, 1] + d * math.sin(b)
-                feed_forward[i, 0], feed_forward[i, 1] = (ax - hx) / dt, (ay - hy) / dt
-                hx, hy = ax, ay
-            target[i, 0], target[i, 1], target[i, 2] = hx, hy, ref[i, 2]
-        elif ph == 5:  # DONE: hold (motors are off)
-            target[i, 0], target[i, 1], target[i, 2] = x, y, z
 
 
 @njit(cache=True)

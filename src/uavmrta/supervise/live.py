@@ -9,7 +9,7 @@ fleet's timeout (`DEFAULT_TIMEOUT_S` of mission time, and at least half a second
 clock; or the timeout on the wall clock alone, when the whole fleet is silent) is **lost**
 until it is heard again; one whose last packet said ``done`` is done, not lost.
 
-Tasks done: a UAV's ``stop`` (its leg, `FlightCore`'s ``u.leg``) moves past a stop only when
+Tasks done: a UAV's ``stop`` (its leg, ``FlightCore.state.leg``) moves past a stop only when
 the inspection of that stop ends, so every task of the plan's stops before the packet's
 ``stop`` is done, at the mission time of the first packet that shows it. That survives lost
 packets: no single packet needs to arrive.
