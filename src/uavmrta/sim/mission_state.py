@@ -424,7 +424,7 @@ def _transition_due(
     arrival_tolerance_m: float,
     due: NDArray[np.bool_],
 ) -> None:  # pragma: no cover - compiled
-    # Which UAVs `_advance` would move on this step (the same tests, on the guidance arrays).
+    # Which UAVs `MissionState.advance` would move on this step (its tests, on the arrays).
     for i in range(phase.size):
         x, y, z = position[i, 0], position[i, 1], position[i, 2]
         ph = phase[i]
@@ -436,7 +436,7 @@ def _transition_due(
             if not last[i]:
                 ok = horizontal <= waypoint_acceptance_m
             elif has_stop[i] and hold_radius[i] < 0.0:
-                ok = False  # waiting for the site: `_update_holds` releases it
+                ok = False  # waiting for the site: `site_holds.update_holds` releases it
             elif has_stop[i]:
                 rx, ry = x - ref[i, 0], y - ref[i, 1]
                 reach = signature_kernel(coefficients[i], math.atan2(ry, rx))
