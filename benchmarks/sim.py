@@ -27,7 +27,7 @@ from uavmrta.mission.model import Mission
 from uavmrta.mission.schema import MissionSpec
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.planning.planner import plan_mission
-from uavmrta.sim.simulator import simulate_plan
+from uavmrta.sim.simulator import simulate
 
 
 def ring_mission(seed: int, robots: int = 20, size: int = 80) -> MissionSpec:
@@ -126,7 +126,7 @@ def main() -> None:
     }
     first = next(iter(plans.values()))
     logging.disable(logging.WARNING)  # the warm-up's timeouts are expected
-    simulate_plan(first, seed=args.seed, dt=args.dt, max_time_s=2.0)
+    simulate(first, seed=args.seed, dt=args.dt, max_time_s=2.0)
     logging.disable(logging.NOTSET)
 
     print("\n| plan | UAVs | simulated s | wall s | real-time factor | tasks | status |")
@@ -135,7 +135,7 @@ def main() -> None:
         walls = []
         for _ in range(args.repeat):
             started = time.perf_counter()
-            result = simulate_plan(plan, seed=args.seed, dt=args.dt)
+            result = simulate(plan, seed=args.seed, dt=args.dt)
             walls.append(time.perf_counter() - started)
         s = result.summary
         wall = min(walls)

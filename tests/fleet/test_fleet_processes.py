@@ -23,7 +23,8 @@ from fleet_support import PACKET, free_udp_port, minmax_plan, skip_without_multi
 from uavmrta.fleet.runner import FleetConfig, run_fleet
 from uavmrta.fleet.transport import DEFAULT_GROUP
 from uavmrta.planning.mission_plan import MissionPlan
-from uavmrta.sim.simulator import MISSION_COMPLETE, simulate_plan
+from uavmrta.sim.mission_state import ExitStatus
+from uavmrta.sim.simulator import simulate
 
 SPEED = 30.0
 #: Least true 3-D distance between two airborne UAVs the fleet must hold, m: the batch
@@ -125,7 +126,7 @@ def test_four_processes_fly_the_minmax_plan(full_run: Any) -> None:
     assert summary["status"] == "complete" and summary["lost"] == []
     assert len(summary["robots"]) == 4
     assert summary["tasks_performed"] == summary["tasks_planned"] > 0
-    assert all(r["status"] == MISSION_COMPLETE for r in summary["robots"].values())
+    assert all(r["status"] == ExitStatus.MISSION_COMPLETE.value for r in summary["robots"].values())
     assert summary["min_separation_m"] >= MIN_SEPARATION_M
     assert json.loads((out / "summary.json").read_text()) == {
         k: v for k, v in summary.items() if k != "out_dir"
@@ -212,7 +213,7 @@ def test_batch_and_fleet_fly_the_same_costs(
     full_run: Any, plan: MissionPlan, tmp_path: Path
 ) -> None:
     summary, out, _, _ = full_run
-    batch = simulate_plan(plan, seed=0)
+    batch = simulate(plan, seed=0)
     legs: dict[str, list[float]] = {}
     for leg in batch.legs:
         if leg.kind == "transit":
@@ -243,7 +244,7 @@ def test_a_killed_uav_is_reported_lost_and_the_others_finish(
     assert summary["robots"][victim]["exit_code"] == -signal.SIGKILL
     for robot, r in summary["robots"].items():
         if robot != victim:
-            assert r["status"] == MISSION_COMPLETE
+            assert r["status"] == ExitStatus.MISSION_COMPLETE.value
             assert r["tasks_performed"] == r["tasks_planned"]
             assert r["packets"]["dropped"] >= 1  # the victim fell silent
     assert summary["min_separation_m"] > COLLISION_M
@@ -341,7 +342,7 @@ def test_two_runners_fly_one_fleet_each_its_share(plan: MissionPlan, tmp_path: P
         assert sorted(summary["robots"]) == list(shares[host])
         assert summary["status"] == "complete"
         for robot, r in summary["robots"].items():
-            assert r["status"] == MISSION_COMPLETE
+            assert r["status"] == ExitStatus.MISSION_COMPLETE.value
             # each UAV heard all three others, the other host's included
             assert r["neighbours_heard"] == sorted(set(plan_robots(plan)) - {robot})
     assert sum(s["tasks_performed"] for s in summaries.values()) == len(plan.tasks)

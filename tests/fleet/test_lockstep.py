@@ -16,7 +16,8 @@ from fleet_support import minmax_plan as solved_minmax_plan
 from uavmrta.fleet.transport import LocalBus
 from uavmrta.fleet.vehicle import Vehicle, VehicleConfig
 from uavmrta.planning.mission_plan import MissionPlan
-from uavmrta.sim.simulator import MISSION_COMPLETE, simulate_plan
+from uavmrta.sim.mission_state import ExitStatus
+from uavmrta.sim.simulator import simulate
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +50,7 @@ def lockstep(minmax_plan: MissionPlan, tmp_path_factory: pytest.TempPathFactory)
 
 def test_lockstep_fleet_flies_the_plan(lockstep: Any) -> None:
     robots, min_sep, _ = lockstep
-    assert all(r["status"] == MISSION_COMPLETE for r in robots)
+    assert all(r["status"] == ExitStatus.MISSION_COMPLETE.value for r in robots)
     assert sum(r["tasks_performed"] for r in robots) == sum(r["tasks_planned"] for r in robots)
     assert min_sep >= 5.0
     for r in robots:
@@ -74,7 +75,7 @@ def test_one_site_at_a_time_across_vehicles(lockstep: Any) -> None:
 def test_lockstep_costs_match_the_batch_simulator(
     lockstep: Any, minmax_plan: MissionPlan
 ) -> None:
-    batch = simulate_plan(minmax_plan, seed=0).summary["robots"]
+    batch = simulate(minmax_plan, seed=0).summary["robots"]
     robots, _, _ = lockstep
     by_id = dict(zip(batch, robots, strict=True))
     for k, r in by_id.items():

@@ -15,14 +15,10 @@ from uavmrta.mission import Mission
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.planning.planner import plan_mission
 from uavmrta.sim.dynamics import GpsNoiseParams
-from uavmrta.sim.simulator import (
-    MISSION_COMPLETE,
-    SimulationParams,
-    SimulationResult,
-    TimeSeries,
-    simulate_plan,
-    write_outputs,
-)
+from uavmrta.sim.flight_logs import FlightResult, TimeSeries, write_outputs
+from uavmrta.sim.mission_state import ExitStatus
+from uavmrta.sim.params import SimulationParams
+from uavmrta.sim.simulator import simulate
 
 #: Least 3-D distance between two airborne UAVs the Laugui MinMax run holds, m: half the
 #: avoidance D-bar. The field starts pushing at D-bar and two UAVs closing at cruise speed need
@@ -36,13 +32,13 @@ def plan(laugui: Mission) -> MissionPlan:
 
 
 @pytest.fixture(scope="module")
-def noisy(plan: MissionPlan) -> SimulationResult:
-    return simulate_plan(plan, seed=0, dt=0.02)
+def noisy(plan: MissionPlan) -> FlightResult:
+    return simulate(plan, seed=0, dt=0.02)
 
 
 @pytest.fixture(scope="module")
-def exact_gps(plan: MissionPlan) -> SimulationResult:
-    return simulate_plan(plan, seed=0, params=SimulationParams(gps=GpsNoiseParams.perfect()))
+def exact_gps(plan: MissionPlan) -> FlightResult:
+    return simulate(plan, seed=0, params=SimulationParams(gps=GpsNoiseParams.perfect()))
 
 
 def _planned_tasks(plan: MissionPlan) -> set[tuple[str, str, str]]:
@@ -53,13 +49,15 @@ def _planned_tasks(plan: MissionPlan) -> set[tuple[str, str, str]]:
 def test_every_planned_task_is_performed(
     plan: MissionPlan, run: str, request: pytest.FixtureRequest
 ) -> None:
-    result: SimulationResult = request.getfixturevalue(run)
+    result: FlightResult = request.getfixturevalue(run)
     done = {(e.robot, e.site, e.measurement) for e in result.inspections}
     assert done == _planned_tasks(plan)
     assert (
         result.summary["tasks_performed"] == result.summary["tasks_planned"] == len(plan.tasks)
     )
-    assert {r["status"] for r in result.summary["robots"].values()} == {MISSION_COMPLETE}
+    assert {r["status"] for r in result.summary["robots"].values()} == {
+        ExitStatus.MISSION_COMPLETE.value
+    }
     # One transit row per plan leg, carrying the plan's cost; one take-off and one landing each.
     transit = [leg for leg in result.legs if leg.kind == "transit"]
     assert len(transit) == sum(len(r.legs) for r in plan.robots)
@@ -74,7 +72,7 @@ def test_every_planned_task_is_performed(
         assert result.summary["robots"][r.id]["planned_cost"] == pytest.approx(r.route_cost)
 
 
-def test_no_uav_enters_an_obstacle_cell(exact_gps: SimulationResult, laugui: Mission) -> None:
+def test_no_uav_enters_an_obstacle_cell(exact_gps: FlightResult, laugui: Mission) -> None:
     # With exact GPS the true path is the controlled one. With GPS noise the UAV flies offset by
     # the receiver bias (sigma 2 m per axis), which no planner margin of a 10 m grid can bound.
     assert exact_gps.summary["obstacle_incursion_steps"] == 0  # checked at every step
@@ -88,7 +86,7 @@ def test_no_uav_enters_an_obstacle_cell(exact_gps: SimulationResult, laugui: Mis
 
 @pytest.mark.parametrize("run", ["noisy", "exact_gps"])
 def test_energy_never_decreases(run: str, request: pytest.FixtureRequest) -> None:
-    result: SimulationResult = request.getfixturevalue(run)
+    result: FlightResult = request.getfixturevalue(run)
     for robot, series in result.timeseries.items():
         assert np.all(np.diff(series.energy_wh) >= 0.0)
         assert np.all(np.diff(series.battery_percent) <= 0.0)
@@ -96,15 +94,15 @@ def test_energy_never_decreases(run: str, request: pytest.FixtureRequest) -> Non
         assert series.energy_wh[-1] > 0.0
 
 
-def test_same_seed_same_result(plan: MissionPlan, noisy: SimulationResult) -> None:
-    again = simulate_plan(plan, seed=0, dt=0.02)
+def test_same_seed_same_result(plan: MissionPlan, noisy: FlightResult) -> None:
+    again = simulate(plan, seed=0, dt=0.02)
     assert again.summary == noisy.summary
     assert again.inspections == noisy.inspections
     assert again.legs == noisy.legs
     for robot, series in noisy.timeseries.items():
         for f in fields(TimeSeries):
             assert np.array_equal(getattr(again.timeseries[robot], f.name), getattr(series, f.name))
-    other = simulate_plan(plan, seed=1, dt=0.02, max_time_s=20.0)
+    other = simulate(plan, seed=1, dt=0.02, max_time_s=20.0)
     first = noisy.timeseries["r1"]
     n = other.timeseries["r1"].east_m.size
     assert not np.array_equal(other.timeseries["r1"].east_m, first.east_m[:n])
@@ -112,18 +110,18 @@ def test_same_seed_same_result(plan: MissionPlan, noisy: SimulationResult) -> No
 
 @pytest.mark.parametrize("run", ["noisy", "exact_gps"])
 def test_min_separation_holds(run: str, request: pytest.FixtureRequest) -> None:
-    result: SimulationResult = request.getfixturevalue(run)
+    result: FlightResult = request.getfixturevalue(run)
     assert result.summary["min_separation_m"] >= MIN_SEPARATION_M
 
 
 def test_timeout_and_status_words(plan: MissionPlan) -> None:
-    short = simulate_plan(plan, seed=0, max_time_s=5.0)
+    short = simulate(plan, seed=0, max_time_s=5.0)
     assert {r["status"] for r in short.summary["robots"].values()} == {"timeout"}
     assert short.summary["simulated_time_s"] == pytest.approx(5.0)
     assert short.summary["tasks_performed"] == 0
 
 
-def test_samples_at_2_hz_at_the_flight_altitude(exact_gps: SimulationResult) -> None:
+def test_samples_at_2_hz_at_the_flight_altitude(exact_gps: FlightResult) -> None:
     # Exact GPS: with noise the UAV holds 30 m of *measured* height, off by the vertical bias.
     series = exact_gps.timeseries["r1"]
     assert np.allclose(np.diff(series.t_s)[:-1], 0.5)
@@ -131,7 +129,7 @@ def test_samples_at_2_hz_at_the_flight_altitude(exact_gps: SimulationResult) -> 
     assert np.all(np.isfinite(series.lat_deg)) and np.all(np.abs(series.lat_deg - 49.4944) < 0.01)
 
 
-def test_write_outputs(noisy: SimulationResult, tmp_path: Path) -> None:
+def test_write_outputs(noisy: FlightResult, tmp_path: Path) -> None:
     paths = write_outputs(noisy, tmp_path)
     summary = json.loads(paths["summary"].read_text())
     assert summary["tasks_performed"] == 15
@@ -154,7 +152,7 @@ def test_write_outputs(noisy: SimulationResult, tmp_path: Path) -> None:
     assert header[:4] == ["robot", "t_s", "lat_deg", "lon_deg"] and "battery_percent" in header
 
 
-def test_times_are_whole_steps_without_float_drift(noisy: SimulationResult) -> None:
+def test_times_are_whole_steps_without_float_drift(noisy: FlightResult) -> None:
     # t = step * dt, rounded to the microsecond: no 16.459999999999738 in the files.
     times = [e.t_s for e in noisy.inspections] + [noisy.summary["simulated_time_s"]]
     times += [leg.flight_time_s for leg in noisy.legs]
@@ -165,7 +163,7 @@ def test_times_are_whole_steps_without_float_drift(noisy: SimulationResult) -> N
 
 
 @pytest.fixture(scope="module")
-def shared_site_flight() -> SimulationResult:
+def shared_site_flight() -> FlightResult:
     # Two robots, one site needing both their sensors: they arrive together, one must wait.
     from helpers import tiny_mission
 
@@ -174,10 +172,10 @@ def shared_site_flight() -> SimulationResult:
         ["{id: d, cell: [3, 3], depot: true}", "{id: s, cell: [6, 6], measurements: [m1, m2]}"],
         ["{id: ra, sensors: [m1]}", "{id: rb, sensors: [m2]}"],
     )
-    return simulate_plan(plan_mission(mission, objective="minmax", seed=0))
+    return simulate(plan_mission(mission, objective="minmax", seed=0))
 
 
-def test_two_uavs_never_inspect_one_site_at_once(shared_site_flight: SimulationResult) -> None:
+def test_two_uavs_never_inspect_one_site_at_once(shared_site_flight: FlightResult) -> None:
     flight = shared_site_flight
     visits: dict[str, list[tuple[float, float]]] = {}
     for e in flight.inspections:

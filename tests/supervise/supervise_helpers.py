@@ -10,7 +10,7 @@ import shutil
 from pathlib import Path
 
 from uavmrta.planning.mission_plan import MissionPlan
-from uavmrta.sim.simulator import simulate_plan, write_outputs
+from uavmrta.sim.simulator import simulate
 
 GOLDEN_PLAN = Path(__file__).parents[1] / "export" / "golden" / "laugui-minmax.plan.json"
 #: Debian's chromium, which Playwright drives by its path (it downloads no browser here).
@@ -20,7 +20,7 @@ CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-back
 
 def replay_folder(folder: Path) -> Path:
     """Fly the golden MinMax plan into ``folder`` (its outputs and a copy of the plan)."""
-    write_outputs(simulate_plan(golden_plan(), seed=0), folder)
+    simulate(golden_plan(), seed=0).save(folder)
     shutil.copy(GOLDEN_PLAN, folder / "plan.json")
     return folder
 

@@ -25,7 +25,7 @@ def calibrate(logs: tuple[str, ...], percents: tuple[float, ...]) -> None:
     """Fit Wh and seconds per cost unit from simulation outputs (LOGS: folders written by
     `simulate` or `run`), and say what a budget in battery percent is in cost units."""
     from uavmrta.report.calibration import calibrate as fit
-    from uavmrta.report.flight_logs import read_flight_logs
+    from uavmrta.sim.flight_logs import read_flight_logs
 
     folders: list[Path] = []
     for entry in logs:

@@ -29,14 +29,12 @@ from uavmrta.cli.common import err, out, plan_argument
 def simulate(plan_path: str, out_dir: str, seed: int, wind: tuple[float, float] | None) -> None:
     """Fly PLAN (a mission plan file) in the batch simulator and write its logs to --out."""
     from uavmrta.planning.mission_plan import MissionPlan
-    from uavmrta.sim.dynamics import GustParams
-    from uavmrta.sim.simulator import simulate_plan, write_outputs
+    from uavmrta.sim.simulator import simulate as fly
 
     plan, _ = MissionPlan.load_flyable(plan_path, "flown")
-    gusts = None if wind is None else GustParams.steady(*wind)
     with err.status("flying the plan..."):
-        result = simulate_plan(plan, seed=seed, wind=gusts)
-    written = write_outputs(result, out_dir)
+        result = fly(plan, seed=seed, wind=wind)
+    written = result.save(out_dir)
     summary = result.summary
     table = Table(title=f"simulation of {plan_path}", title_justify="left")
     for column in ("robot", "status", "tasks", "flight time s", "energy Wh", "planned cost"):

@@ -39,13 +39,13 @@ from uavmrta.fleet.transport import (
 )
 from uavmrta.mission.geo import enu_to_geodetic_fast
 from uavmrta.planning.mission_plan import MissionPlan
+from uavmrta.sim.mission_state import ExitStatus
+from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.simulator import (
     FlightCore,
     Neighbours,
-    SimulationParams,
     default_max_time_s,
     plan_routes,
-    write_outputs,
 )
 
 logger = logging.getLogger(__name__)
@@ -240,11 +240,11 @@ class Vehicle:
         """Write the track log through to disk (a killed process keeps what was flushed)."""
         self._track_file.flush()
 
-    def finish(self, status: str | None = None) -> dict[str, Any]:
+    def finish(self, status: ExitStatus | None = None) -> dict[str, Any]:
         """End the flight, write the logs, close everything; return this UAV's summary.
 
         Args:
-            status: a status that replaces the core's (e.g. ``interrupted``), or None.
+            status: a status that replaces the core's (e.g. `ExitStatus.INTERRUPTED`), or None.
         """
         core, cfg = self.core, self.config
         if core.all_done:
@@ -256,10 +256,10 @@ class Vehicle:
             self.mav.close()
         core.finish()
         if status is not None:
-            core.uavs[0].status = status
+            core.state.status[0] = status
         self._track_file.close()
         result = core.result(cfg.plan, cfg.seed)
-        write_outputs(result, self.out)
+        result.save(self.out)
         robot = dict(result.summary["robots"][cfg.robot_id])
         transport = self.transport
         robot.update(
@@ -322,7 +322,7 @@ def fly_vehicle(
         start = max(float(clock.start_wall.value), time.time())
     else:
         start = time.time()
-    status = None
+    status: ExitStatus | None = None
     flushed = time.monotonic()
     core = vehicle.core
     while vehicle.flying:
@@ -330,7 +330,7 @@ def fly_vehicle(
             vehicle.flush()
             os.kill(os.getpid(), signal.SIGKILL)
         if clock is not None and clock.stop.is_set():
-            status = "interrupted"
+            status = ExitStatus.INTERRUPTED
             break
         vehicle.tick(time.monotonic())
         # Pace to the wall clock: step k ends at start + k dt / speed.
@@ -345,7 +345,7 @@ def fly_vehicle(
             parent = multiprocessing.parent_process()
             if clock is not None and parent is not None and not parent.is_alive():
                 logger.error("parent process gone: stopping")
-                status = "interrupted"
+                status = ExitStatus.INTERRUPTED
                 break
     return vehicle.finish(status)
 
@@ -355,7 +355,7 @@ def _packet(config: VehicleConfig, core: FlightCore, route: Any, seq: int) -> Te
     mp = core.dynamics.measured_position[0]
     lat, lon, alt = (float(x) for x in enu_to_geodetic_fast(mp[0], mp[1], mp[2], core.origin))
     state, site = core.mission_state(0)
-    u = core.uavs[0]
+    leg = core.state.leg[0]
     ve, vn, vu = (float(v) for v in core.dynamics.measured_velocity[0])
     return TelemetryPacket(
         group=config.group_id,
@@ -371,8 +371,8 @@ def _packet(config: VehicleConfig, core: FlightCore, route: Any, seq: int) -> Te
         airborne=not bool(core.dynamics.landed[0]) and state != "done",
         state=state,
         site=core.mission.sites[site].id if site is not None else None,
-        stop=u.leg,
-        tasks=tuple(route.stops[u.leg][1]) if u.leg < len(route.stops) else (),
+        stop=leg,
+        tasks=tuple(route.stops[leg][1]) if leg < len(route.stops) else (),
     )
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavmrta.planning.mission_plan import MissionPlan
-from uavmrta.report.flight_logs import FlightLogs
+from uavmrta.sim.flight_logs import FlightLogs
 
 
 @dataclass(frozen=True)

@@ -23,9 +23,10 @@ from uavmrta.planning.problem import Objective
 from uavmrta.planning.solvers import DEFAULT_SOLVER
 from uavmrta.report import figures as fig
 from uavmrta.report.analysis import correlations, experiment_numbers, sequences
-from uavmrta.report.flight_logs import FlightLogs, read_flight_logs
 from uavmrta.report.html import write_report
-from uavmrta.sim.simulator import SimulationParams, simulate_plan, write_outputs
+from uavmrta.sim.flight_logs import FlightLogs, read_flight_logs
+from uavmrta.sim.params import SimulationParams
+from uavmrta.sim.simulator import simulate
 
 Stage = Callable[[str], None]
 """Called with the name of each stage as it starts, for a progress display."""
@@ -56,8 +57,8 @@ def run_experiments(
         folder.mkdir(exist_ok=True)
         plan.save(folder / "plan.json")
         say(f"flying {objective}")
-        flown = simulate_plan(plan, seed=seed)
-        write_outputs(flown, folder / "flight")
+        flown = simulate(plan, seed=seed)
+        flown.save(folder / "flight")
         plans[objective] = plan
         logs[objective] = read_flight_logs(folder / "flight")
 

@@ -21,7 +21,7 @@ from typing import Any
 from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic
 from uavmrta.planning.mission_plan import FORMAT as PLAN_FORMAT
 from uavmrta.planning.mission_plan import MissionPlan
-from uavmrta.report.flight_logs import LogError, read_flight_logs
+from uavmrta.sim.flight_logs import LogError, read_flight_logs
 
 FORMAT = "uavmrta-supervise"
 VERSION = 1
