@@ -291,6 +291,8 @@ def build_mission(
     document["map"]["rows"] = grid.rows_text()
     document["map"].pop("image", None)
     document["map"]["size"] = [nx, ny]
+    # In the schema's order, so that a mission read back from a plan writes the same bytes.
+    document["map"] = {k: document["map"][k] for k in MapSpec.model_fields if k in document["map"]}
     return Mission(
         name=spec.name,
         description=spec.description,
