@@ -1,0 +1,5 @@
+"""``python -m uavmrta``: the ``uavmrta`` command."""
+
+from uavmrta.cli import main
+
+main()
