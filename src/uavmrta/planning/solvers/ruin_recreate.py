@@ -393,7 +393,7 @@ def _insertion_order(
     first; the tasks of one site stay together so that the second can join the first's robot."""
     tasks = removed[:n_removed]
     draw = np.random.random() * order_weights.sum()
-    site_key = np.random.random(depot_distance.shape[0])
+    site_key = np.random.random(depot_distance.size)
     if draw >= order_weights[0]:
         sign = -1.0 if draw < order_weights[0] + order_weights[1] else 1.0
         site_key = sign * depot_distance + 1e-9 * site_key
