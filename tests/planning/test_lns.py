@@ -13,8 +13,21 @@ from uavmrta.planning.checker import check_plan
 from uavmrta.planning.plan import Plan, tour_cost
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import ProblemData
-from uavmrta.planning.solvers.lns import LNSParams, _Arrays, _plan_of, _state_of, improve
-from uavmrta.planning.solvers.ruin_recreate import _merge_routes, anneal, seed_numba
+from uavmrta.planning.solvers.lns import (
+    LNSParams,
+    _copied,
+    _plan_of,
+    _search_problem,
+    _state_of,
+    improve,
+)
+from uavmrta.planning.solvers.ruin_recreate import (
+    SearchParams,
+    SearchState,
+    _merge_routes,
+    anneal,
+    seed_numba,
+)
 
 GA_FAST = {"population": 30, "generations": 20}
 FAST = {**GA_FAST, "iterations": 3000}
@@ -200,16 +213,21 @@ def test_a_generalist_doing_every_site_is_tried_even_when_specialists_win_each_s
 def _anneal_merges_only(problem: ProblemData, start: Plan, moves: int) -> tuple[Any, ...]:
     """Run only merge moves from ``start`` at a temperature that accepts any plan the move
     makes; return the current state after them."""
-    arrays = _Arrays.of(problem)
     current = _state_of(problem, start)
-    best = tuple(a.copy() for a in current)
+    params = SearchParams(
+        ruin_weights=np.array([0.0, 0.0, 0.0, 1.0]),
+        order_weights=np.array([4.0, 2.0, 1.0]),
+        mean_removed=10.0,
+        max_string=10,
+        blink=0.0,
+        sum_weight=0.0,
+        budget_weight=np.inf,
+        two_opt=True,
+    )
     seed_numba(0)
     anneal(
-        arrays.cost, arrays.task_site, arrays.capable, arrays.site_ptr, arrays.site_tasks,
-        arrays.budget, arrays.penalty, arrays.neighbours, arrays.depot_distance, False,
-        np.array([0.0, 0.0, 0.0, 1.0]), np.array([4.0, 2.0, 1.0]), 10.0, 10, 0.0, 0.0,
-        np.inf, True, moves, 1e12, 1e12, current, best,
-    )  # fmt: skip
+        _search_problem(problem), params, SearchState(current, _copied(current)), moves, 1e12, 1e12
+    )
     return current
 
 
@@ -221,11 +239,11 @@ def test_a_merge_gives_both_specialists_routes_to_the_robot_carrying_both_sensor
     split = _split_plan(problem)
     seen = set()
     for seed in range(8):
-        arrays, state = _Arrays.of(problem), _state_of(problem, split)
-        routes, lens, assign, count, _ = state
+        state = _state_of(problem, split)
+        routes, lens, _, tasks_at, _ = state
         seed_numba(seed)
         changed = np.zeros(problem.num_robots, dtype=bool)
-        taker = _merge_routes(arrays.cost, arrays.capable, routes, lens, assign, count, changed)
+        taker = _merge_routes(_search_problem(problem), state, changed)
         assert taker == 0
         given = tuple(k for k in (1, 2) if lens[k] == 0)
         seen.add(given)
@@ -233,7 +251,7 @@ def test_a_merge_gives_both_specialists_routes_to_the_robot_carrying_both_sensor
         assert check_plan(problem, plan).ok
         assert sorted(plan.routes[0]) == list(range(1, problem.num_sites))
         np.testing.assert_array_equal(
-            count[0] > 0, np.isin(np.arange(problem.num_sites), routes[0, : lens[0]])
+            tasks_at[0] > 0, np.isin(np.arange(problem.num_sites), routes[0, : lens[0]])
         )
         assert changed.tolist() == [True] + [k in given for k in (1, 2)]
     assert seen == {(1,), (2,), (1, 2)}

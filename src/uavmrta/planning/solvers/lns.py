@@ -24,7 +24,15 @@ from uavmrta.planning.plan import Plan, plan_key, tour_cost
 from uavmrta.planning.problem import ProblemData
 from uavmrta.planning.solvers.base import Progress, SolveResult
 from uavmrta.planning.solvers.ga import solve_ga_paper
-from uavmrta.planning.solvers.ruin_recreate import anneal, construct, seed_numba
+from uavmrta.planning.solvers.ruin_recreate import (
+    PlanArrays,
+    SearchParams,
+    SearchProblem,
+    SearchState,
+    anneal,
+    construct,
+    seed_numba,
+)
 
 _CHUNK_SECONDS = 0.02
 """Wall time of one call into the compiled search: the clock and Ctrl-C are looked at between."""
@@ -84,49 +92,55 @@ class LNSParams:
             raise ValueError("mean_removed must be > 0, sum_weight and budget_weight >= 0")
 
 
-@dataclass(frozen=True)
-class _Arrays:
-    """The problem as the compiled search reads it (CSR lists for the per-task loops)."""
+def _search_problem(problem: ProblemData) -> SearchProblem:
+    """Return the problem as the compiled search reads it (CSR lists for the per-task loops)."""
+    by_site = np.argsort(problem.task_site, kind="stable").astype(np.int64)
+    site_ptr = np.searchsorted(problem.task_site[by_site], np.arange(problem.num_sites + 1)).astype(
+        np.int64
+    )
+    # Relatedness of sites: the cheapest any robot flies between them, both ways.
+    proximity = problem.cost.min(axis=0)
+    proximity = np.minimum(proximity, proximity.T)
+    sites = np.arange(1, problem.num_sites)
+    neighbours = np.array(
+        [sites[np.argsort(proximity[s, sites], kind="stable")] for s in range(problem.num_sites)],
+        dtype=np.int64,
+    ).reshape(problem.num_sites, sites.size)
+    return SearchProblem(
+        cost=np.ascontiguousarray(problem.cost, dtype=np.float64),
+        task_site=np.ascontiguousarray(problem.task_site, dtype=np.int64),
+        capable=np.ascontiguousarray(problem.capable),
+        site_ptr=site_ptr,
+        site_tasks=by_site,
+        budget=np.ascontiguousarray(problem.budget, dtype=np.float64),
+        penalty=_round_trips(problem),
+        neighbours=neighbours,
+        depot_distance=np.ascontiguousarray(proximity[0], dtype=np.float64),
+        minmax=problem.objective == "minmax",
+    )
 
-    cost: NDArray[np.float64]
-    task_site: NDArray[np.int64]
-    capable: NDArray[np.bool_]
-    site_ptr: NDArray[np.int64]
-    site_tasks: NDArray[np.int64]
-    budget: NDArray[np.float64]
-    penalty: NDArray[np.float64]
-    """Price of leaving a task out: the cheapest round trip to its site, times ten in the search."""
-    neighbours: NDArray[np.int64]
-    depot_distance: NDArray[np.float64]
 
-    @staticmethod
-    def of(problem: ProblemData) -> _Arrays:
-        by_site = np.argsort(problem.task_site, kind="stable").astype(np.int64)
-        site_ptr = np.searchsorted(
-            problem.task_site[by_site], np.arange(problem.num_sites + 1)
-        ).astype(np.int64)
-        # Relatedness of sites: the cheapest any robot flies between them, both ways.
-        proximity = problem.cost.min(axis=0)
-        proximity = np.minimum(proximity, proximity.T)
-        sites = np.arange(1, problem.num_sites)
-        neighbours = np.array(
-            [
-                sites[np.argsort(proximity[s, sites], kind="stable")]
-                for s in range(problem.num_sites)
-            ],
-            dtype=np.int64,
-        ).reshape(problem.num_sites, sites.size)
-        return _Arrays(
-            cost=np.ascontiguousarray(problem.cost, dtype=np.float64),
-            task_site=np.ascontiguousarray(problem.task_site, dtype=np.int64),
-            capable=np.ascontiguousarray(problem.capable),
-            site_ptr=site_ptr,
-            site_tasks=by_site,
-            budget=np.ascontiguousarray(problem.budget, dtype=np.float64),
-            penalty=_round_trips(problem),
-            neighbours=neighbours,
-            depot_distance=np.ascontiguousarray(proximity[0], dtype=np.float64),
-        )
+def _search_params(params: LNSParams) -> SearchParams:
+    """Return the tunables as the compiled search reads them, the real ones as floats (a
+    ``blink=0`` does not compile the kernels again for an integer; the kernels compute the same
+    with either). ``max_string`` is passed as given: the kernels read it as ``float(L_max)``."""
+    ruin_weights = np.array(
+        [
+            params.string_weight, params.random_tasks_weight, params.whole_routes_weight,
+            params.merge_weight,
+        ],
+        dtype=np.float64,
+    )  # fmt: skip
+    return SearchParams(
+        ruin_weights=ruin_weights,
+        order_weights=np.array([4.0, 2.0, 1.0]),  # SISR's: random, far first, close first
+        mean_removed=float(params.mean_removed),
+        max_string=params.max_string,
+        blink=float(params.blink),
+        sum_weight=float(params.sum_weight),
+        budget_weight=float(params.budget_weight),
+        two_opt=bool(params.two_opt),
+    )
 
 
 def _round_trips(problem: ProblemData) -> NDArray[np.float64]:
@@ -136,8 +150,8 @@ def _round_trips(problem: ProblemData) -> NDArray[np.float64]:
     return np.where(problem.capable, trips, np.inf).min(axis=0).astype(np.float64)
 
 
-def _state_of(problem: ProblemData, plan: Plan) -> tuple[NDArray[Any], ...]:
-    """Return (routes, lens, assign, count, route_cost) of ``plan``."""
+def _state_of(problem: ProblemData, plan: Plan) -> PlanArrays:
+    """Return ``plan`` as the compiled search's arrays."""
     robots, sites = problem.num_robots, problem.num_sites
     routes = np.zeros((robots, sites), dtype=np.int64)
     lens = np.zeros(robots, dtype=np.int64)
@@ -149,7 +163,11 @@ def _state_of(problem: ProblemData, plan: Plan) -> tuple[NDArray[Any], ...]:
         lens[k] = len(route)
         routes[k, : len(route)] = route
         route_cost[k] = tour_cost(problem.cost[k], route)
-    return routes, lens, assign, count, route_cost
+    return PlanArrays(routes, lens, assign, count, route_cost)
+
+
+def _copied(plan: PlanArrays) -> PlanArrays:
+    return PlanArrays._make(a.copy() for a in plan)
 
 
 def _sort_key(problem: ProblemData, route_cost: NDArray[np.float64]) -> tuple[float, ...]:
@@ -158,8 +176,8 @@ def _sort_key(problem: ProblemData, route_cost: NDArray[np.float64]) -> tuple[fl
     return (excess, *plan_key(problem.objective, route_cost.tolist()))
 
 
-def _plan_of(state: tuple[NDArray[Any], ...]) -> Plan:
-    routes, lens, assign = state[0], state[1], state[2]
+def _plan_of(state: PlanArrays) -> Plan:
+    routes, lens, assign = state.routes, state.lens, state.assign
     return Plan.of([routes[k, : lens[k]].tolist() for k in range(lens.size)], assign.tolist())
 
 
@@ -178,30 +196,20 @@ def improve(
     without one, for ``params.iterations`` moves, and then the same seed gives the same plan.
     """
     started = time.perf_counter()
-    arrays = _Arrays.of(problem)
-    minmax = problem.objective == "minmax"
-    order_weights = np.array([4.0, 2.0, 1.0])  # SISR's: random, far first, close first
+    search = _search_problem(problem)
+    tunables = _search_params(params)
     seed_numba(int(rng.integers(2**31 - 1)))
     current = _state_of(problem, plan)
-    built = tuple(a.copy() for a in current)
-    complete = params.constructions > 0 and construct(
-        arrays.cost, arrays.task_site, arrays.capable, arrays.budget, arrays.penalty,
-        arrays.depot_distance, minmax, order_weights, params.blink, params.constructions, built,
-    )  # fmt: skip
-    if complete and _sort_key(problem, built[4]) < _sort_key(problem, current[4]):
+    built = _copied(current)
+    complete = params.constructions > 0 and construct(search, tunables, params.constructions, built)
+    if complete and _sort_key(problem, built.route_cost) < _sort_key(problem, current.route_cost):
         current = built
-    best = tuple(a.copy() for a in current)
-    start_key = plan_key(problem.objective, current[4].tolist())
-    legs = max(int(current[1].sum()) + int((current[1] > 0).sum()), 1)
+    state = SearchState(current, _copied(current))
+    start_key = plan_key(problem.objective, current.route_cost.tolist())
+    legs = max(int(current.lens.sum()) + int((current.lens > 0).sum()), 1)
     mean_leg = max(start_key[1] / legs, 1e-9)
     temperature_start = params.start_temperature * mean_leg
     ratio = params.end_temperature / params.start_temperature
-    ruin_weights = np.array(
-        [
-            params.string_weight, params.random_tasks_weight, params.whole_routes_weight,
-            params.merge_weight,
-        ]
-    )  # fmt: skip
     moves_done = 0
     chunk = 16
     interrupted = False
@@ -228,12 +236,8 @@ def improve(
             end_fraction = (moves_done + chunk) / max(params.iterations, 1)
         tick = time.perf_counter()
         anneal(
-            arrays.cost, arrays.task_site, arrays.capable, arrays.site_ptr, arrays.site_tasks,
-            arrays.budget, arrays.penalty, arrays.neighbours, arrays.depot_distance, minmax,
-            ruin_weights, order_weights, params.mean_removed, params.max_string, params.blink,
-            params.sum_weight, params.budget_weight, params.two_opt, chunk,
+            search, tunables, state, chunk,
             temperature_start * ratio**fraction, temperature_start * ratio**end_fraction,
-            current, best,
         )  # fmt: skip
         moves_done += chunk
         took = time.perf_counter() - tick
@@ -242,8 +246,9 @@ def improve(
         else:
             chunk = min(chunk * 2, 256)  # fixed sizes keep the run reproducible
         if progress is not None:
-            progress(min(end_fraction, 1.0), plan_key(problem.objective, best[4].tolist())[0])
-    return _plan_of(best), moves_done, interrupted
+            best_cost = state.best.route_cost.tolist()
+            progress(min(end_fraction, 1.0), plan_key(problem.objective, best_cost)[0])
+    return _plan_of(state.best), moves_done, interrupted
 
 
 def solve_ga_lns(

@@ -21,10 +21,18 @@ reach the best vehicle-routing results, adapted to this problem's tasks and per-
   geometrically over the run; the best plan seen is kept aside.
 
 Plans live in flat arrays so that a move costs microseconds: ``routes[k, :lens[k]]`` the sites
-robot k visits in order (depot left out), ``assign[t]`` the robot of task t, ``count[k, i]`` how
-many of robot k's tasks are at site i (k visits i exactly when it is positive), ``route_cost[k]``.
-The Python driver (`uavmrta.planning.solvers.lns`) calls `anneal` in chunks of moves so that it
-can watch the clock and the user's stop request between them.
+robot k visits in order (depot left out), ``assign[t]`` the robot of task t, ``tasks_at[k, i]``
+how many of robot k's tasks are at site i (k visits i exactly when it is positive),
+``route_cost[k]``; the five travel together as a `PlanArrays`. The kernels take typed
+NamedTuples, which numba passes as structs of arrays (and caches): the problem
+(`SearchProblem`, read only), the tunables (`SearchParams`) and the plans (`SearchState`: the
+current plan and the best seen, changed in place). Numba increfs every array of a struct
+argument on each call, so the helpers called per task or per position (`_unassign`,
+`_cheapest_position`...) take only the arrays they touch, and the two small per-move helpers
+that take structs (`_key`, `_copy_plan`) are inlined; so arranged, the search runs as fast as
+it did with loose arrays. The Python driver (`uavmrta.planning.solvers.lns`) builds the
+structs once and calls `anneal` in chunks of moves so that it can watch the clock and the
+user's stop request between them.
 
 On costs without the triangle inequality (precomputed instances may have them) removing a site
 can lengthen a route, even past its budget: such a plan has a positive excess, is priced for it,
@@ -32,6 +40,8 @@ and can never become the best plan, which is compared on left-out tasks, then ex
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -45,6 +55,62 @@ _EXCESS_WEIGHT = 10.0
 # Move kinds, in the order of their probabilities in `anneal`'s ``ruin_weights``: three ruins,
 # then the merge of whole routes.
 STRING, RANDOM_TASKS, WHOLE_ROUTES, MERGE = 0, 1, 2, 3
+
+
+class SearchProblem(NamedTuple):
+    """The problem as the compiled search reads it, built once per search (CSR lists for the
+    per-task loops); never written."""
+
+    cost: NDArray[np.float64]
+    """``cost[k, i, j]``: robot k flying from site i to site j (site 0 the depot)."""
+    task_site: NDArray[np.int64]
+    capable: NDArray[np.bool_]
+    """``capable[k, t]``: robot k carries task t's sensor and can reach its site in budget."""
+    site_ptr: NDArray[np.int64]
+    site_tasks: NDArray[np.int64]
+    """The tasks at site i are ``site_tasks[site_ptr[i] : site_ptr[i + 1]]``."""
+    budget: NDArray[np.float64]
+    penalty: NDArray[np.float64]
+    """Price of leaving a task out: the cheapest round trip to its site, times ten in the search."""
+    neighbours: NDArray[np.int64]
+    """``neighbours[i]``: the other sites (depot left out), nearest to site i first."""
+    depot_distance: NDArray[np.float64]
+    minmax: bool
+    """The objective is the longest route (else the sum of the routes)."""
+
+
+class SearchParams(NamedTuple):
+    """The search's tunables (`uavmrta.planning.solvers.lns.LNSParams`) as the kernels read them."""
+
+    ruin_weights: NDArray[np.float64]
+    """Relative weights of the moves STRING, RANDOM_TASKS, WHOLE_ROUTES and MERGE."""
+    order_weights: NDArray[np.float64]
+    """Relative weights of the insertion orders: random, far from the depot first, close first."""
+    mean_removed: float
+    """SISR's c-bar."""
+    max_string: int
+    """SISR's L_max."""
+    blink: float
+    sum_weight: float
+    budget_weight: float
+    two_opt: bool
+
+
+class PlanArrays(NamedTuple):
+    """One plan in flat arrays (see the module docstring), changed in place by the kernels."""
+
+    routes: NDArray[np.int64]
+    lens: NDArray[np.int64]
+    assign: NDArray[np.int64]
+    tasks_at: NDArray[np.int64]
+    route_cost: NDArray[np.float64]
+
+
+class SearchState(NamedTuple):
+    """The plans the search changes: the current plan, and the best plan seen."""
+
+    current: PlanArrays
+    best: PlanArrays
 
 
 @njit(cache=True)
@@ -66,14 +132,8 @@ def _route_cost(cost_k: NDArray[np.float64], route: NDArray[np.int64], length: i
     return total + cost_k[previous, 0]
 
 
-@njit(cache=True)
-def _key(
-    route_cost: NDArray[np.float64],
-    budget: NDArray[np.float64],
-    assign: NDArray[np.int64],
-    penalty: NDArray[np.float64],
-    minmax: bool,
-) -> tuple[float, float, float, float, float]:
+@njit(cache=True, inline="always")
+def _key(problem: SearchProblem, plan: PlanArrays) -> tuple[float, float, float, float, float]:
     """Return a plan's sort key: (tasks left out, budget excess, objective, sum of route costs),
     and last the left-out tasks' penalty (for `_value`, not compared).
 
@@ -83,6 +143,8 @@ def _key(
     only when the GA's plan was over a budget (reinsertion never breaks one), and the search
     then first removes it.
     """
+    budget, penalty, minmax = problem.budget, problem.penalty, problem.minmax
+    assign, route_cost = plan.assign, plan.route_cost
     missing = 0.0
     missing_penalty = 0.0
     for t in range(assign.shape[0]):
@@ -143,7 +205,7 @@ def _unassign(
     routes: NDArray[np.int64],
     lens: NDArray[np.int64],
     assign: NDArray[np.int64],
-    count: NDArray[np.int64],
+    tasks_at: NDArray[np.int64],
     changed: NDArray[np.bool_],
     removed: NDArray[np.int64],
     n_removed: int,
@@ -152,8 +214,8 @@ def _unassign(
     k = assign[t]
     site = task_site[t]
     assign[t] = -1
-    count[k, site] -= 1
-    if count[k, site] == 0:
+    tasks_at[k, site] -= 1
+    if tasks_at[k, site] == 0:
         _drop_site(routes, lens, k, site)
     changed[k] = True
     removed[n_removed] = t
@@ -170,7 +232,7 @@ def _unassign_robot_at(
     routes: NDArray[np.int64],
     lens: NDArray[np.int64],
     assign: NDArray[np.int64],
-    count: NDArray[np.int64],
+    tasks_at: NDArray[np.int64],
     changed: NDArray[np.bool_],
     removed: NDArray[np.int64],
     n_removed: int,
@@ -180,27 +242,24 @@ def _unassign_robot_at(
         t = site_tasks[q]
         if assign[t] == k:
             n_removed = _unassign(
-                t, task_site, routes, lens, assign, count, changed, removed, n_removed
+                t, task_site, routes, lens, assign, tasks_at, changed, removed, n_removed
             )
     return n_removed
 
 
 @njit(cache=True)
 def _ruin_strings(
+    problem: SearchProblem,
+    plan: PlanArrays,
     mean_removed: float,
     max_string: int,
-    site_ptr: NDArray[np.int64],
-    site_tasks: NDArray[np.int64],
-    task_site: NDArray[np.int64],
-    neighbours: NDArray[np.int64],
-    routes: NDArray[np.int64],
-    lens: NDArray[np.int64],
-    assign: NDArray[np.int64],
-    count: NDArray[np.int64],
     changed: NDArray[np.bool_],
     removed: NDArray[np.int64],
 ) -> int:
     """SISR's adjacent string removal: strings of sites from the routes nearest a random site."""
+    site_ptr, site_tasks = problem.site_ptr, problem.site_tasks
+    task_site, neighbours = problem.task_site, problem.neighbours
+    routes, lens, assign, tasks_at = plan.routes, plan.lens, plan.assign, plan.tasks_at
     robots = lens.shape[0]
     used = 0
     total = 0
@@ -221,7 +280,7 @@ def _ruin_strings(
         if n_ruined >= routes_to_ruin:
             break
         for k in range(robots):
-            if ruined[k] or count[k, c] == 0:
+            if ruined[k] or tasks_at[k, c] == 0:
                 continue
             n = lens[k]
             p = 0
@@ -235,7 +294,7 @@ def _ruin_strings(
             sites = routes[k, start : start + length].copy()
             for site in sites:
                 n_removed = _unassign_robot_at(
-                    k, site, site_ptr, site_tasks, task_site, routes, lens, assign, count,
+                    k, site, site_ptr, site_tasks, task_site, routes, lens, assign, tasks_at,
                     changed, removed, n_removed,
                 )  # fmt: skip
             ruined[k] = True
@@ -246,15 +305,14 @@ def _ruin_strings(
 
 @njit(cache=True)
 def _ruin_random_tasks(
+    problem: SearchProblem,
+    plan: PlanArrays,
     mean_removed: float,
-    task_site: NDArray[np.int64],
-    routes: NDArray[np.int64],
-    lens: NDArray[np.int64],
-    assign: NDArray[np.int64],
-    count: NDArray[np.int64],
     changed: NDArray[np.bool_],
     removed: NDArray[np.int64],
 ) -> int:
+    task_site = problem.task_site
+    routes, lens, assign, tasks_at = plan.routes, plan.lens, plan.assign, plan.tasks_at
     tasks = assign.shape[0]
     wanted = min(tasks, int(np.random.random() * 2.0 * mean_removed) + 1)
     n_removed = 0
@@ -262,26 +320,22 @@ def _ruin_random_tasks(
         if assign[t] < 0:
             continue
         n_removed = _unassign(
-            t, task_site, routes, lens, assign, count, changed, removed, n_removed
+            t, task_site, routes, lens, assign, tasks_at, changed, removed, n_removed
         )
     return n_removed
 
 
 @njit(cache=True)
 def _ruin_routes(
-    task_site: NDArray[np.int64],
-    routes: NDArray[np.int64],
-    lens: NDArray[np.int64],
-    assign: NDArray[np.int64],
-    count: NDArray[np.int64],
-    changed: NDArray[np.bool_],
-    removed: NDArray[np.int64],
+    problem: SearchProblem, plan: PlanArrays, changed: NDArray[np.bool_], removed: NDArray[np.int64]
 ) -> int:
     """Take every task off one, two or three random robots that have some.
 
     Emptying two routes at once lets a robot carrying both their sensors take over both: one
     at a time, each route's tasks go back to a specialist that is cheaper per task.
     """
+    task_site = problem.task_site
+    routes, lens, assign, tasks_at = plan.routes, plan.lens, plan.assign, plan.tasks_at
     used = np.flatnonzero(lens > 0)
     if used.size == 0:
         return 0
@@ -291,21 +345,13 @@ def _ruin_routes(
     for t in range(assign.shape[0]):
         if assign[t] >= 0 and np.any(victims == assign[t]):
             n_removed = _unassign(
-                t, task_site, routes, lens, assign, count, changed, removed, n_removed
+                t, task_site, routes, lens, assign, tasks_at, changed, removed, n_removed
             )
     return n_removed
 
 
 @njit(cache=True)
-def _merge_routes(
-    cost: NDArray[np.float64],
-    capable: NDArray[np.bool_],
-    routes: NDArray[np.int64],
-    lens: NDArray[np.int64],
-    assign: NDArray[np.int64],
-    count: NDArray[np.int64],
-    changed: NDArray[np.bool_],
-) -> int:
+def _merge_routes(problem: SearchProblem, plan: PlanArrays, changed: NDArray[np.bool_]) -> int:
     """Give every task of one or two random robots to one other robot that can do them all.
 
     The other robot's route (empty if it was idle) is followed by the given routes, a site
@@ -317,10 +363,12 @@ def _merge_routes(
     With one robot's route given to an idle one, the move also swaps a route onto a robot with
     a lower cost factor. Returns the robot that took the tasks, -1 when none can.
     """
+    cost, capable = problem.cost, problem.capable
+    routes, lens, assign, tasks_at = plan.routes, plan.lens, plan.assign, plan.tasks_at
     used = np.flatnonzero(lens > 0)
     if used.size == 0:
         return -1
-    robots, sites = count.shape
+    robots, sites = tasks_at.shape
     given = np.random.permutation(used)[: 1 + int(used.size > 1 and np.random.random() < 0.5)]
     is_given = np.zeros(robots, dtype=np.bool_)
     is_given[given] = True
@@ -336,20 +384,20 @@ def _merge_routes(
                 break
         if not able:
             continue
-        n = _joined_tour(routes, lens, k, given, tour)
+        n = _joined_tour(plan, k, given, tour)
         joined = _route_cost(cost[k], tour, n)
         if joined < best_cost:
             best_robot, best_cost = k, joined
     if best_robot < 0:
         return -1
     k = best_robot
-    n = _joined_tour(routes, lens, k, given, tour)
+    n = _joined_tour(plan, k, given, tour)
     routes[k, :n] = tour[:n]
     lens[k] = n
     changed[k] = True
     for g in given:
-        count[k] += count[g]
-        count[g] = 0
+        tasks_at[k] += tasks_at[g]
+        tasks_at[g] = 0
         lens[g] = 0
         changed[g] = True
     for t in range(assign.shape[0]):
@@ -360,14 +408,11 @@ def _merge_routes(
 
 @njit(cache=True)
 def _joined_tour(
-    routes: NDArray[np.int64],
-    lens: NDArray[np.int64],
-    k: int,
-    given: NDArray[np.int64],
-    tour: NDArray[np.int64],
+    plan: PlanArrays, k: int, given: NDArray[np.int64], tour: NDArray[np.int64]
 ) -> int:
     """Write robot k's route followed by the ``given`` robots' routes into ``tour``, every site
     once; return its length."""
+    routes, lens = plan.routes, plan.lens
     seen = np.zeros(tour.shape[0], dtype=np.bool_)
     n = 0
     for r in range(given.shape[0] + 1):
@@ -383,14 +428,14 @@ def _joined_tour(
 
 @njit(cache=True)
 def _insertion_order(
+    problem: SearchProblem,
+    order_weights: NDArray[np.float64],
     removed: NDArray[np.int64],
     n_removed: int,
-    task_site: NDArray[np.int64],
-    depot_distance: NDArray[np.float64],
-    order_weights: NDArray[np.float64],
 ) -> NDArray[np.int64]:
     """Order the removed tasks site by site: random sites, far from the depot first, or close
     first; the tasks of one site stay together so that the second can join the first's robot."""
+    task_site, depot_distance = problem.task_site, problem.depot_distance
     tasks = removed[:n_removed]
     draw = np.random.random() * order_weights.sum()
     site_key = np.random.random(depot_distance.size)
@@ -428,23 +473,17 @@ def _cheapest_position(
 
 @njit(cache=True)
 def _recreate(
+    problem: SearchProblem,
+    plan: PlanArrays,
     order: NDArray[np.int64],
-    cost: NDArray[np.float64],
-    task_site: NDArray[np.int64],
     capable: NDArray[np.bool_],
-    budget: NDArray[np.float64],
-    minmax: bool,
     blink: float,
     budget_weight: float,
-    routes: NDArray[np.int64],
-    lens: NDArray[np.int64],
-    assign: NDArray[np.int64],
-    count: NDArray[np.int64],
-    route_cost: NDArray[np.float64],
     changed: NDArray[np.bool_],
 ) -> None:
     """Put the tasks of ``order`` back, site by site; a task no robot can take within its budget
-    stays out (``assign`` -1).
+    stays out (``assign`` -1). Robot k may take task t when ``capable[k, t]`` (the problem's, or
+    fewer for `construct`'s per-robot tries).
 
     With a finite ``budget_weight`` a visit may take a route over its budget, priced at that
     weight per unit over (PyVRP's penalised infeasible space: a nearly full cheap route can
@@ -455,6 +494,9 @@ def _recreate(
     sensor a site needs is then priced as one visit, not as the first of several. Under MinMax
     the longest route after the visit comes first.
     """
+    cost, task_site, budget = problem.cost, problem.task_site, problem.budget
+    minmax = problem.minmax
+    routes, lens, assign, tasks_at, route_cost = plan
     robots = lens.shape[0]
     q = 0
     while q < order.size:
@@ -467,9 +509,9 @@ def _recreate(
         left = pending.size
         for i in range(pending.size):
             for k in range(robots):
-                if count[k, site] > 0 and capable[k, pending[i]]:
+                if tasks_at[k, site] > 0 and capable[k, pending[i]]:
                     assign[pending[i]] = k
-                    count[k, site] += 1
+                    tasks_at[k, site] += 1
                     done[i] = True
                     left -= 1
                     break
@@ -507,7 +549,7 @@ def _recreate(
             for i in range(pending.size):
                 if not done[i] and capable[k, pending[i]]:
                     assign[pending[i]] = k
-                    count[k, site] += 1
+                    tasks_at[k, site] += 1
                     done[i] = True
                     left -= 1
             n = lens[k]
@@ -562,14 +604,10 @@ def _or_opt(tour: NDArray[np.int64], cost_k: NDArray[np.float64]) -> None:
 
 
 @njit(cache=True)
-def _polish_changed(
-    cost: NDArray[np.float64],
-    routes: NDArray[np.int64],
-    lens: NDArray[np.int64],
-    route_cost: NDArray[np.float64],
-    changed: NDArray[np.bool_],
-) -> None:
+def _polish_changed(problem: SearchProblem, plan: PlanArrays, changed: NDArray[np.bool_]) -> None:
     """2-opt, then or-opt, the changed routes, and price them again."""
+    cost = problem.cost
+    routes, lens, route_cost = plan.routes, plan.lens, plan.route_cost
     for k in range(lens.shape[0]):
         if not changed[k]:
             continue
@@ -583,114 +621,67 @@ def _polish_changed(
         route_cost[k] = _route_cost(cost[k], routes[k], n)
 
 
-@njit(cache=True)
-def _copy_plan(
-    routes: NDArray[np.int64],
-    lens: NDArray[np.int64],
-    assign: NDArray[np.int64],
-    count: NDArray[np.int64],
-    route_cost: NDArray[np.float64],
-    into: tuple[
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.float64],
-    ],
-) -> None:
+@njit(cache=True, inline="always")
+def _copy_plan(plan: PlanArrays, into: PlanArrays) -> None:
     """Copy a plan's five arrays into another plan's, in place."""
-    into[0][:] = routes
-    into[1][:] = lens
-    into[2][:] = assign
-    into[3][:] = count
-    into[4][:] = route_cost
+    into.routes[:] = plan.routes
+    into.lens[:] = plan.lens
+    into.assign[:] = plan.assign
+    into.tasks_at[:] = plan.tasks_at
+    into.route_cost[:] = plan.route_cost
 
 
 @njit(cache=True)
 def anneal(
-    cost: NDArray[np.float64],
-    task_site: NDArray[np.int64],
-    capable: NDArray[np.bool_],
-    site_ptr: NDArray[np.int64],
-    site_tasks: NDArray[np.int64],
-    budget: NDArray[np.float64],
-    penalty: NDArray[np.float64],
-    neighbours: NDArray[np.int64],
-    depot_distance: NDArray[np.float64],
-    minmax: bool,
-    ruin_weights: NDArray[np.float64],
-    order_weights: NDArray[np.float64],
-    mean_removed: float,
-    max_string: int,
-    blink: float,
-    sum_weight: float,
-    budget_weight: float,
-    two_opt: bool,
+    problem: SearchProblem,
+    params: SearchParams,
+    state: SearchState,
     moves: int,
     temperature_start: float,
     temperature_end: float,
-    current: tuple[
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.float64],
-    ],
-    best: tuple[
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.float64],
-    ],
 ) -> int:
-    """Make ``moves`` ruin-and-recreate moves from ``current``; update ``best`` in place.
+    """Make ``moves`` ruin-and-recreate moves from ``state.current``; update ``state.best`` in
+    place.
 
-    ``current`` and ``best`` are (routes, lens, assign, count, route_cost). The temperature
-    falls geometrically from ``temperature_start`` to ``temperature_end`` over the moves. Under
-    MinMax the annealed value is max + ``sum_weight`` x sum, so that moves shortening the other
-    routes are not invisible. Returns how many moves were accepted.
+    The temperature falls geometrically from ``temperature_start`` to ``temperature_end`` over
+    the moves. Under MinMax the annealed value is max + ``params.sum_weight`` x sum, so that
+    moves shortening the other routes are not invisible. Returns how many moves were accepted.
     """
-    routes, lens, assign, count, route_cost = current
-    best_assign, best_cost = best[2], best[4]
-    robots = lens.shape[0]
-    trial = (routes.copy(), lens.copy(), assign.copy(), count.copy(), route_cost.copy())
-    trial_routes, trial_lens, trial_assign, trial_count, trial_cost = trial
+    current, best = state
+    assign = current.assign
+    cost, budget = problem.cost, problem.budget
+    ruin_weights, order_weights = params.ruin_weights, params.order_weights
+    mean_removed, max_string = params.mean_removed, params.max_string
+    blink, budget_weight = params.blink, params.budget_weight
+    robots = current.lens.shape[0]
+    trial = PlanArrays(
+        current.routes.copy(), current.lens.copy(), assign.copy(), current.tasks_at.copy(),
+        current.route_cost.copy(),
+    )  # fmt: skip
+    trial_routes, trial_lens, trial_cost = trial.routes, trial.lens, trial.route_cost
     removed = np.empty(assign.shape[0], dtype=np.int64)
     left_out = np.flatnonzero(assign < 0)
     changed = np.zeros(robots, dtype=np.bool_)
-    value = _value(
-        _key(route_cost, budget, assign, penalty, minmax), minmax, sum_weight, budget_weight
-    )
-    best_key = _key(best_cost, budget, best_assign, penalty, minmax)
+    value = _value(_key(problem, current), problem.minmax, params.sum_weight, budget_weight)
+    best_key = _key(problem, best)
     ratio = temperature_end / temperature_start if temperature_start > 0 else 1.0
     weights = ruin_weights.cumsum()
     accepted = 0
     for move in range(moves):
         temperature = temperature_start * ratio ** (move / max(moves, 1))
-        _copy_plan(routes, lens, assign, count, route_cost, trial)
+        _copy_plan(current, trial)
         changed[:] = False
         merged = -1
         draw = np.random.random() * weights[-1]
         if draw < weights[STRING]:
-            n_removed = _ruin_strings(
-                mean_removed, max_string, site_ptr, site_tasks, task_site, neighbours,
-                trial_routes, trial_lens, trial_assign, trial_count, changed, removed,
-            )  # fmt: skip
+            n_removed = _ruin_strings(problem, trial, mean_removed, max_string, changed, removed)
         elif draw < weights[RANDOM_TASKS]:
-            n_removed = _ruin_random_tasks(
-                mean_removed, task_site, trial_routes, trial_lens, trial_assign, trial_count,
-                changed, removed,
-            )  # fmt: skip
+            n_removed = _ruin_random_tasks(problem, trial, mean_removed, changed, removed)
         elif draw < weights[WHOLE_ROUTES]:
-            n_removed = _ruin_routes(
-                task_site, trial_routes, trial_lens, trial_assign, trial_count, changed, removed
-            )
+            n_removed = _ruin_routes(problem, trial, changed, removed)
         else:
             n_removed = 0
-            merged = _merge_routes(
-                cost, capable, trial_routes, trial_lens, trial_assign, trial_count, changed
-            )
+            merged = _merge_routes(problem, trial, changed)
             if merged < 0:
                 continue
         for t in left_out:  # the tasks left out before this move are tried again
@@ -699,64 +690,43 @@ def anneal(
         for k in range(robots):
             if changed[k]:
                 trial_cost[k] = _route_cost(cost[k], trial_routes[k], trial_lens[k])
-        order = _insertion_order(removed, n_removed, task_site, depot_distance, order_weights)
-        _recreate(
-            order, cost, task_site, capable, budget, minmax, blink, budget_weight,
-            trial_routes, trial_lens, trial_assign, trial_count, trial_cost, changed,
-        )  # fmt: skip
-        if two_opt or merged >= 0:  # a joined tour is not worth pricing unpolished
-            _polish_changed(cost, trial_routes, trial_lens, trial_cost, changed)
+        order = _insertion_order(problem, order_weights, removed, n_removed)
+        _recreate(problem, trial, order, problem.capable, blink, budget_weight, changed)
+        if params.two_opt or merged >= 0:  # a joined tour is not worth pricing unpolished
+            _polish_changed(problem, trial, changed)
         if (
             merged >= 0
             and budget_weight == np.inf
             and trial_cost[merged] > budget[merged] * (1 + _TOLERANCE)
         ):
             continue  # budgets hard (the default): insertions never break one, nor do merges
-        trial_key = _key(trial_cost, budget, trial_assign, penalty, minmax)
-        trial_value = _value(trial_key, minmax, sum_weight, budget_weight)
+        trial_key = _key(problem, trial)
+        trial_value = _value(trial_key, problem.minmax, params.sum_weight, budget_weight)
         if trial_value < value - temperature * np.log(np.random.random()):
-            _copy_plan(trial_routes, trial_lens, trial_assign, trial_count, trial_cost, current)
+            _copy_plan(trial, current)
             value = trial_value
             left_out = np.flatnonzero(assign < 0)
             accepted += 1
             if _better(trial_key, best_key):
                 best_key = trial_key
-                _copy_plan(routes, lens, assign, count, route_cost, best)
+                _copy_plan(current, best)
     return accepted
 
 
 @njit(cache=True)
-def construct(
-    cost: NDArray[np.float64],
-    task_site: NDArray[np.int64],
-    capable: NDArray[np.bool_],
-    budget: NDArray[np.float64],
-    penalty: NDArray[np.float64],
-    depot_distance: NDArray[np.float64],
-    minmax: bool,
-    order_weights: NDArray[np.float64],
-    blink: float,
-    tries: int,
-    state: tuple[
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        NDArray[np.float64],
-    ],
-) -> bool:
-    """Replace ``state`` with the best plan built from nothing by `_recreate`: ``tries`` with
+def construct(problem: SearchProblem, params: SearchParams, tries: int, plan: PlanArrays) -> bool:
+    """Replace ``plan`` with the best plan built from nothing by `_recreate`: ``tries`` with
     the whole fleet, then one per robot k in which k takes every task it can do.
 
-    Returns False (``state`` unchanged) when every try left a task out. Plans built from empty
+    Returns False (``plan`` unchanged) when every try left a task out. Plans built from empty
     routes try what moves out of the GA's plan may never reach: a robot carrying every sensor
     doing the whole mission, when specialised robots are cheaper per task but need two visits
     per site (on one 100-site case of the quality suite, one all-sensor robot's single tour is
     23% cheaper than the two specialists' the search otherwise settles on). The whole fleet's
     greedy starts the specialists there, so each robot also gets a try of its own.
     """
-    routes, lens, assign, count, route_cost = state
-    robots = lens.shape[0]
+    task_site, capable = problem.task_site, problem.capable
+    robots = plan.lens.shape[0]
     all_tasks = np.arange(task_site.shape[0])
     best_key = (0.0, 0.0, 0.0, 0.0, 0.0)  # read only once ``found``
     found = False
@@ -769,25 +739,19 @@ def construct(
                 if capable[k, t]:
                     allowed[:, t] = False
                     allowed[k, t] = True
-        trial_routes = np.zeros_like(routes)
-        trial_lens = np.zeros_like(lens)
-        trial_assign = np.full_like(assign, -1)
-        trial_count = np.zeros_like(count)
-        trial_cost = np.zeros_like(route_cost)
-        changed = np.zeros(robots, dtype=np.bool_)
-        order = _insertion_order(
-            all_tasks, all_tasks.size, task_site, depot_distance, order_weights
-        )
-        _recreate(
-            order, cost, task_site, allowed, budget, minmax, blink, np.inf,
-            trial_routes, trial_lens, trial_assign, trial_count, trial_cost, changed,
+        trial = PlanArrays(
+            np.zeros_like(plan.routes), np.zeros_like(plan.lens), np.full_like(plan.assign, -1),
+            np.zeros_like(plan.tasks_at), np.zeros_like(plan.route_cost),
         )  # fmt: skip
-        if np.any(trial_assign < 0):
+        changed = np.zeros(robots, dtype=np.bool_)
+        order = _insertion_order(problem, params.order_weights, all_tasks, all_tasks.size)
+        _recreate(problem, trial, order, allowed, params.blink, np.inf, changed)
+        if np.any(trial.assign < 0):
             continue
-        _polish_changed(cost, trial_routes, trial_lens, trial_cost, changed)
-        key = _key(trial_cost, budget, trial_assign, penalty, minmax)
+        _polish_changed(problem, trial, changed)
+        key = _key(problem, trial)
         if not found or _better(key, best_key):
             best_key = key
             found = True
-            _copy_plan(trial_routes, trial_lens, trial_assign, trial_count, trial_cost, state)
+            _copy_plan(trial, plan)
     return found
