@@ -35,6 +35,7 @@ def test_every_public_name_is_documented() -> None:
 
 
 def test_every_public_name_loads() -> None:
+    assert set(uavmrta.__all__) == {"__version__", *uavmrta._PUBLIC}
     for name in uavmrta.__all__:
         assert getattr(uavmrta, name) is not None
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):

@@ -91,5 +91,5 @@ def test_an_upward_import_is_caught(tmp_path: Path) -> None:
     # The walk itself: a planning module importing the simulator is reported.
     module = tmp_path / "bad.py"
     module.write_text("from uavmrta.sim.simulator import simulate_plan\n")
-    (line, name, _), = _imports(module)
+    ((line, name, _),) = _imports(module)
     assert (line, _part(name)) == (1, "sim") and LAYERS["sim"] > LAYERS["planning"]

@@ -57,7 +57,24 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "SolverError": ("uavmrta.errors", "SolverError"),
 }
 
-__all__ = ["__version__", *_PUBLIC]
+__all__ = [  # spelled out for linters and type checkers; the same names as _PUBLIC
+    "DEFAULT_SOLVER",
+    "SOLVERS",
+    "FlightResult",
+    "GustParams",
+    "InfeasibleError",
+    "InputError",
+    "Mission",
+    "MissionError",
+    "MissionPlan",
+    "PlanError",
+    "SolverError",
+    "__version__",
+    "example_path",
+    "load_mission",
+    "plan",
+    "simulate",
+]
 
 
 def __getattr__(name: str) -> Any:

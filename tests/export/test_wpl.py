@@ -28,6 +28,8 @@ def test_files_load_with_pymavlink(circles_source, laugui_source, tmp_path):
                 assert abs(wp.x - item.lat_deg) < 1e-7 and abs(wp.y - item.lon_deg) < 1e-7
                 assert abs(wp.z - item.alt_m) < 1e-5
             loiters = [loader.wp(n) for n in range(loader.count()) if loader.wp_is_loiter(n)]
-            entry = next(r for r in source.plan.to_document()["robots"] if r["id"] == route.robot_id)
+            entry = next(
+                r for r in source.plan.to_document()["robots"] if r["id"] == route.robot_id
+            )
             assert len(loiters) == len(entry["stops"])
             assert all(wp.param1 == 1 and wp.param3 < 0 for wp in loiters)

@@ -72,9 +72,7 @@ def test_one_site_at_a_time_across_vehicles(lockstep: Any) -> None:
             assert start >= end - 1e-9, f"two UAVs inspect {site} at once"
 
 
-def test_lockstep_costs_match_the_batch_simulator(
-    lockstep: Any, minmax_plan: MissionPlan
-) -> None:
+def test_lockstep_costs_match_the_batch_simulator(lockstep: Any, minmax_plan: MissionPlan) -> None:
     batch = simulate(minmax_plan, seed=0).summary["robots"]
     robots, _, _ = lockstep
     by_id = dict(zip(batch, robots, strict=True))

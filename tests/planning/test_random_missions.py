@@ -80,5 +80,7 @@ def test_random_missions_give_plans_that_pass_both_checkers(
         problem, seed=seed, options={"population": 20, "generations": 10, "iterations": 30}
     )
     assert report.ok
-    plan = MissionPlan.from_solution(problem, result, report, seed=seed, mission=mission, costs=costs)
+    plan = MissionPlan.from_solution(
+        problem, result, report, seed=seed, mission=mission, costs=costs
+    )
     assert check_cell_paths(mission, plan) == ()

@@ -42,7 +42,9 @@ def exact_gps(plan: MissionPlan) -> FlightResult:
 
 
 def _planned_tasks(plan: MissionPlan) -> set[tuple[str, str, str]]:
-    return {(r.id, stop.site_id, q) for r in plan.robots for stop in r.stops for q in stop.measurements}
+    return {
+        (r.id, stop.site_id, q) for r in plan.robots for stop in r.stops for q in stop.measurements
+    }
 
 
 @pytest.mark.parametrize("run", ["noisy", "exact_gps"])
@@ -52,9 +54,7 @@ def test_every_planned_task_is_performed(
     result: FlightResult = request.getfixturevalue(run)
     done = {(e.robot, e.site, e.measurement) for e in result.inspections}
     assert done == _planned_tasks(plan)
-    assert (
-        result.summary["tasks_performed"] == result.summary["tasks_planned"] == len(plan.tasks)
-    )
+    assert result.summary["tasks_performed"] == result.summary["tasks_planned"] == len(plan.tasks)
     assert {r["status"] for r in result.summary["robots"].values()} == {
         ExitStatus.MISSION_COMPLETE.value
     }

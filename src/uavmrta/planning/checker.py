@@ -140,7 +140,10 @@ def check_cell_paths(mission: Mission, plan: MissionPlan) -> tuple[str, ...]:
             if not cells:
                 v.append(f"{name} has no cell path")
                 continue
-            if cells[0] != mission.sites[leg.origin].cell or cells[-1] != mission.sites[leg.target].cell:
+            if (
+                cells[0] != mission.sites[leg.origin].cell
+                or cells[-1] != mission.sites[leg.target].cell
+            ):
                 v.append(f"{name} does not run between its sites' cells")
             total = 0.0
             for (x0, y0), (x1, y1) in itertools.pairwise(cells):

@@ -265,7 +265,9 @@ class MissionPlan:
         check`` verifies itself, to list the violations rather than fail on them).
         """
         plan = cls.from_document(_read_json(path), source=str(path))
-        return plan.verified(source=str(path), mission=mission, instance=instance) if verify else plan
+        return (
+            plan.verified(source=str(path), mission=mission, instance=instance) if verify else plan
+        )
 
     def verified(
         self,
@@ -357,9 +359,7 @@ class MissionPlan:
         if not isinstance(document, dict):
             raise PlanError("a plan file is a JSON object", location=source)
         if document.get("format", FORMAT) != FORMAT:
-            raise PlanError(
-                f"not a plan file (format {document.get('format')!r})", location=source
-            )
+            raise PlanError(f"not a plan file (format {document.get('format')!r})", location=source)
         if document.get("version", VERSION) != VERSION:
             raise PlanError(
                 f"plan format version {document.get('version')!r} is not {VERSION}",
@@ -590,7 +590,9 @@ class _Reader:
 
     def leg(self, item: str, value: object) -> Leg:
         if not isinstance(value, dict) or not (
-            _is_index(value.get("from")) and _is_index(value.get("to")) and _is_number(value.get("cost"))
+            _is_index(value.get("from"))
+            and _is_index(value.get("to"))
+            and _is_number(value.get("cost"))
         ):
             self.fail(item, "must be an object with site indices 'from', 'to' and a number 'cost'")
         entry = cast(dict[str, Any], value)
@@ -642,4 +644,3 @@ def _int_lists(value: object) -> bool:
     return isinstance(value, list) and all(
         isinstance(r, list) and all(_is_int(i) for i in r) for r in value
     )
-

@@ -103,7 +103,6 @@ def solve(
     )
 
 
-
 def plan_problem(
     problem: ProblemData,
     *,

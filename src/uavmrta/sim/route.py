@@ -249,9 +249,7 @@ def robot_routes(
                 pts = np.vstack([pad[None, :], pts])
             if n == len(raw_legs) - 1:
                 pts = np.vstack([pts, pad[None, :]])
-            legs.append(
-                RouteLeg(leg.origin, leg.target, leg.cost, shortcut_path(grid, pts, clear))
-            )
+            legs.append(RouteLeg(leg.origin, leg.target, leg.cost, shortcut_path(grid, pts, clear)))
         stops = tuple((s.site, s.tasks, s.measurements) for s in entry.stops)
         routes.append(
             RobotRoute(
