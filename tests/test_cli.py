@@ -116,3 +116,10 @@ def test_simulate_refuses_a_plan_that_does_not_match_its_mission(monkeypatch, ca
     plan_file.write_text(json.dumps(plan))
     code, _, err = run(monkeypatch, capsys, "simulate", str(plan_file))
     assert code == 2 and "does not match its mission" in err and "lacks its sensor" in err
+
+
+def test_a_plan_that_cannot_be_written_exits_2_naming_the_file(monkeypatch, capsys, tmp_path):
+    out_file = tmp_path / "missing-folder" / "p.json"
+    code, _, err = run(monkeypatch, capsys, "plan", "--solver", "ga-paper", "--out", str(out_file))
+    assert code == 2 and "p.json: cannot write" in err.replace("\n", "")
+    assert not (tmp_path / "missing-folder").exists()

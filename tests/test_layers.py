@@ -1,8 +1,8 @@
 """The package's layers: a lower layer never imports a higher one, and no module passes 800 lines.
 
-Bottom to top: errors -> mission -> costs -> planning -> sim -> fleet -> supervise, report,
-export (side by side, none importing another) -> cli and the package's own ``__init__`` (the
-public API). Imports are read with `ast`, so a lazy import inside a function counts too.
+Bottom to top: errors -> files -> mission -> costs -> planning -> sim -> fleet -> supervise,
+report, export (side by side, none importing another) -> cli and the package's own
+``__init__`` (the public API). Imports are read with `ast`, so a lazy import inside a function counts too.
 """
 
 from __future__ import annotations
@@ -16,16 +16,17 @@ PACKAGE = Path(__file__).parents[1] / "src" / "uavmrta"
 
 LAYERS: dict[str, int] = {
     "errors": 0,
-    "mission": 1,
-    "costs": 2,
-    "planning": 3,
-    "sim": 4,
-    "fleet": 5,
-    "supervise": 6,
-    "report": 6,
-    "export": 6,
-    "cli": 7,
-    "": 8,  # uavmrta/__init__.py and __main__.py: the public API, above everything
+    "files": 1,
+    "mission": 2,
+    "costs": 3,
+    "planning": 4,
+    "sim": 5,
+    "fleet": 6,
+    "supervise": 7,
+    "report": 7,
+    "export": 7,
+    "cli": 8,
+    "": 9,  # uavmrta/__init__.py and __main__.py: the public API, above everything
 }
 MAX_MODULE_LINES = 800
 

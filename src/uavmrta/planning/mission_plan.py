@@ -17,16 +17,15 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import os
 import re
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, NoReturn, cast
 
 from uavmrta.costs import SiteCosts
 from uavmrta.errors import PlanError
+from uavmrta.files import write_text_atomic
 from uavmrta.mission.load import mission_from_document
 from uavmrta.mission.model import Cell, Mission
 from uavmrta.planning.checker import CheckReport
@@ -288,20 +287,10 @@ class MissionPlan:
         return replace(self, checked=True)
 
     def save(self, path: str | Path) -> Path:
-        """Write the plan file (UTF-8 JSON) atomically: a reader never sees half a file."""
-        target = Path(path)
-        text = self.dumps() + "\n"
-        fd, temporary = tempfile.mkstemp(
-            prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or Path(".")
-        )
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as stream:
-                stream.write(text)
-            os.replace(temporary, target)
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
-        return target
+        """Write the plan file (UTF-8 JSON) atomically: a reader never sees half a file.
+
+        `InputError` naming the file when it cannot be written."""
+        return write_text_atomic(path, self.dumps() + "\n")
 
     def dumps(self) -> str:
         """Return the plan file's text: indented JSON, arrays of plain values on one line."""
@@ -515,7 +504,7 @@ class _Reader:
     def __init__(self, source: str):
         self.source = source
 
-    def fail(self, item: str, message: str) -> Any:
+    def fail(self, item: str, message: str) -> NoReturn:
         raise PlanError(message, item=item, location=self.source)
 
     def number(self, item: str, value: object) -> float:
