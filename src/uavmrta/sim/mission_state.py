@@ -63,6 +63,12 @@ class Phase(enum.IntEnum):
     DONE = 5
 
 
+# Plain ints for the per-step tests: comparing numpy's int64 with an IntEnum member goes
+# through the enum's attribute lookup every time (measured: 7 % of a 20-UAV flight).
+_DONE = int(Phase.DONE)
+_AT_SITE = (int(Phase.APPROACH), int(Phase.INSPECT))
+
+
 class MissionState:
     """The mission state of the N UAVs of one flight core, a row per UAV.
 
@@ -161,12 +167,18 @@ class MissionState:
     def site_busy(self, i: int, site_index: int) -> bool:
         """Return whether a UAV other than i approaches or inspects ``site_index`` right now
         (here, or flown elsewhere and heard: `remote_sites`)."""
-        return site_index in self.remote_sites or any(
-            j != i
-            and self.phase[j] in (Phase.APPROACH, Phase.INSPECT)
-            and self.routes[j].stops[self.leg[j]][0] == site_index
+        if site_index in self.remote_sites:
+            return True
+        phase, leg = self.phase.tolist(), self.leg
+        return any(
+            j != i and phase[j] in _AT_SITE and self.routes[j].stops[leg[j]][0] == site_index
             for j in range(self.n)
         )
+
+    @property
+    def done(self) -> NDArray[np.bool_]:
+        """Return which UAVs have ended their run (`Phase.DONE`), (N,)."""
+        return self.phase == _DONE
 
     def transitions_due(
         self, position: FloatArray, landed: NDArray[np.bool_], due: NDArray[np.bool_]

@@ -202,7 +202,7 @@ class FlightCore:
     @property
     def all_done(self) -> bool:
         """Return whether every UAV has ended its run (landed, depleted or timed out)."""
-        return bool((self.state.phase == Phase.DONE).all())
+        return bool(self.state.done.all())
 
     @property
     def reported_battery_percent(self) -> FloatArray:
@@ -231,7 +231,7 @@ class FlightCore:
         target, yaw_sp, feed_forward = self._target, self._yaw_sp, self._ff
         g = STANDARD_GRAVITY_M_S2
         t = self.t_s
-        off = ms.phase == Phase.DONE
+        off = ms.done
         mp, mv = dyn.measured_position, dyn.measured_velocity
         yaw = dyn.attitude[:, 2].copy()
         if neighbours is not None and neighbours.sites != ms.remote_sites:
@@ -246,7 +246,7 @@ class FlightCore:
                     for idx, ctrl in controllers:
                         ctrl.reset(idx == i)
             update_holds(ms, t, energy_wh)
-            off = ms.phase == Phase.DONE
+            off = ms.done
         ms.setpoints(mp, yaw, dt, target, yaw_sp, feed_forward)
         active = ~(dyn.landed | off)
         offset = feed_forward
