@@ -35,6 +35,7 @@ def test_counts_every_kind_of_bad_datagram() -> None:
     assert t.receive(replace(PACKET, uav="r1").encode(), 1.1) is None
     assert t.receive(b"\x00\xff garbage", 1.1) is None
     assert t.receive(PACKET.encode()[:50], 1.1) is None
+    assert t.receive(b"[" * 1024 + b"]" * 1024, 1.1) is None  # once a RecursionError
     assert dict(t.counts) == {
         "accepted": 1,
         "joined": 1,
@@ -42,7 +43,7 @@ def test_counts_every_kind_of_bad_datagram() -> None:
         "stale": 1,
         "foreign": 1,
         "own": 1,
-        "malformed": 2,
+        "malformed": 3,
     }
 
 

@@ -70,3 +70,33 @@ def test_json_that_is_not_an_object() -> None:
     for text in (b"[]", b"null", b"42", b'"x"'):
         with pytest.raises(PacketError):
             TelemetryPacket.decode(text)
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        b"[" * 1024 + b"]" * 1024,  # killed every UAV process and the page's feed (RecursionError)
+        b'{"a":' * 300 + b"1" + b"}" * 300,
+        b'{"format":"uavmrta.telemetry","x":[[[[1]]]]}',
+    ],
+    ids=["deep-list", "deep-object", "four-deep"],
+)
+def test_deep_nesting_is_refused_before_parsing(data: bytes) -> None:
+    with pytest.raises(PacketError, match="nested"):
+        TelemetryPacket.decode(data)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("seq", 10**40), ("index", 2**53), ("lat", 10**300), ("t", -(10**30)), ("tasks", [2**60])],
+)
+def test_huge_integers_are_refused_not_overflowing(key: str, value: object) -> None:
+    body = json.loads(PACKET.encode())
+    body[key] = value
+    with pytest.raises(PacketError):
+        TelemetryPacket.decode(json.dumps(body).encode())
+
+
+def test_a_string_holding_brackets_is_not_nesting() -> None:
+    packet = replace(PACKET, site="[[[[{{{{")
+    assert TelemetryPacket.decode(packet.encode()) == packet

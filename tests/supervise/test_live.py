@@ -99,6 +99,7 @@ def test_garbage_is_counted_and_never_raises(plan):
     garbage = [rng.bytes(int(rng.integers(1, 1500))) for _ in range(20)]
     garbage += [good[:n] for n in (1, 10, 100, len(good) - 1)]
     garbage += [b"", b"\xff" * 3000, b"[]", b"{}", b'{"format":"uavmrta.telemetry"}']
+    garbage += [b"[" * 1024 + b"]" * 1024]  # once a RecursionError that froze the page
     foreign = [telemetry("r2", 9, 4.0, group="intruder"), telemetry("r9", 1, 1.0, group="run-1")]
     feed(state, [good, *garbage, *foreign, good, telemetry("r2", 4, 2.0)], wall=0.0)
     counts = state.counts

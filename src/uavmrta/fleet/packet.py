@@ -22,6 +22,12 @@ PACKET_FORMAT = "uavmrta.telemetry"
 PACKET_VERSION = 1
 #: Largest datagram accepted, bytes: a packet is about 300; anything far larger is not ours.
 MAX_PACKET_BYTES = 2048
+MAX_NESTING = 3
+"""A packet is an object holding flat lists: deeper JSON is refused before it is parsed, so that
+no datagram can reach the parser's recursion limit (``[`` * 1024 did, killing every receiver)."""
+MAX_INTEGER = 2**53
+"""Integer fields (index, seq, stop, task indices) stay below this: exact as JSON numbers
+anywhere, and a float conversion cannot overflow."""
 #: Mission states a packet may carry (`FlightCore.mission_state`).
 MISSION_STATES = ("takeoff", "transit", "wait", "approach", "inspect", "land", "done")
 
@@ -83,9 +89,12 @@ class TelemetryPacket:
         """
         if len(data) > MAX_PACKET_BYTES:
             raise PacketError(f"datagram of {len(data)} bytes, more than {MAX_PACKET_BYTES}")
+        depth = _nesting_depth(data)
+        if depth > MAX_NESTING:
+            raise PacketError(f"JSON nested {depth} deep, more than {MAX_NESTING}")
         try:
             obj = json.loads(data.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        except (UnicodeDecodeError, ValueError, RecursionError) as exc:
             raise PacketError(f"not UTF-8 JSON: {exc}") from None
         if not isinstance(obj, dict):
             raise PacketError("not a JSON object")
@@ -103,7 +112,9 @@ class TelemetryPacket:
         if site is not None and not isinstance(site, str):
             raise PacketError("site is neither a string nor null")
         tasks = obj.get("tasks")
-        if not (isinstance(tasks, list) and all(_is_int(x) and x >= 0 for x in tasks)):
+        if not (
+            isinstance(tasks, list) and all(_is_int(x) and 0 <= x < MAX_INTEGER for x in tasks)
+        ):
             raise PacketError("tasks is not a list of task indices")
         state = obj.get("state")
         if state not in MISSION_STATES:
@@ -130,6 +141,29 @@ class TelemetryPacket:
         )
 
 
+def _nesting_depth(data: bytes) -> int:
+    """Return how deep ``[`` and ``{`` nest in ``data`` outside JSON strings (a bounded scan of
+    at most `MAX_PACKET_BYTES` bytes, before any parsing)."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for byte in data:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif byte == 0x5C:  # backslash
+                escaped = True
+            elif byte == 0x22:  # quote
+                in_string = False
+        elif byte == 0x22:
+            in_string = True
+        elif byte in (0x5B, 0x7B):  # [ {
+            depth += 1
+            deepest = max(deepest, depth)
+        elif byte in (0x5D, 0x7D):  # ] }
+            depth -= 1
+    return deepest
+
+
 def _is_int(x: Any) -> bool:
     return isinstance(x, int) and not isinstance(x, bool)
 
@@ -143,8 +177,8 @@ def _string(obj: dict[str, Any], key: str) -> str:
 
 def _integer(obj: dict[str, Any], key: str) -> int:
     value = obj.get(key)
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise PacketError(f"{key} is not an integer >= 0")
+    if not (isinstance(value, int) and not isinstance(value, bool) and 0 <= value < MAX_INTEGER):
+        raise PacketError(f"{key} is not an integer in [0, 2**53)")
     return value
 
 
@@ -152,6 +186,8 @@ def _number(obj: dict[str, Any], key: str, low: float = -math.inf, high: float =
     value = obj.get(key)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise PacketError(f"{key} is not a number")
+    if isinstance(value, int) and abs(value) >= MAX_INTEGER:
+        raise PacketError(f"{key} is outside [{low}, {high}]")
     x = float(value)
     if not (math.isfinite(x) and low <= x <= high):
         raise PacketError(f"{key} = {value!r} is outside [{low}, {high}]")
