@@ -30,7 +30,8 @@ def test_the_documented_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyP
 
 def test_every_public_name_is_documented() -> None:
     text = DOC.read_text(encoding="utf-8")
-    missing = [name for name in uavmrta.__all__ if name != "__version__" and f"`{name}" not in text]
+    documented = set(re.findall(r"`([A-Za-z_]+)[`(]", text))
+    missing = [name for name in uavmrta.__all__ if name != "__version__" and name not in documented]
     assert not missing, f"docs/api.md does not document {missing}"
 
 
@@ -54,6 +55,8 @@ def test_a_saved_plan_loads_equal_and_a_tampered_one_does_not(tmp_path: Path) ->
     assert tampered != plan
     with pytest.raises(uavmrta.PlanError, match="route cost claims"):
         tampered.verified()
+    with pytest.raises(uavmrta.PlanError, match="route cost claims"):
+        uavmrta.simulate(tampered)  # nothing unchecked is flown
 
 
 def test_plan_refuses_an_unknown_setting() -> None:

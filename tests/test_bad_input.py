@@ -498,6 +498,26 @@ VIOLATIONS: dict[str, tuple[Any, tuple[str, ...]]] = {
         _set_first_leg_cells([[0, 0], [3, 3]]),
         ("robot r1 leg d->s1 jumps from [0, 0] to [3, 3]",),
     ),
+    # What the simulator, the fleet and the exports fly is the stops: they must be the routes'.
+    "stops-emptied": (
+        _set_robot("stops", []),
+        ("robot r1's stops do not match its route and the tasks assigned to it",),
+    ),
+    "stop-task-changed": (
+        lambda d: d["robots"][0]["stops"][0].__setitem__("tasks", [1]),
+        ("robot r1's stops do not match",),
+    ),
+    "robot-entry-removed": (
+        lambda d: d["robots"].pop(1),
+        ("the plan has 1 robot entries for 2 robots",),
+    ),
+    "robot-entries-swapped": (
+        lambda d: d["robots"].reverse(),
+        ("robots[0] is r2 (index 1), not r1",),
+    ),
+    "site-ids-renamed": (_set_robot("sites", ["zz", "s2"]), ("robot r1's site ids ['zz', 's2']",)),
+    "false-total-cost": (_set("total_cost", 3), ("claims total cost 3; recomputed 16",)),
+    "false-longest-route": (_set("max_cost", 3), ("claims longest route 3; recomputed 16",)),
 }
 
 
@@ -648,3 +668,31 @@ def test_brute_force_infeasible_within_budgets(
     args = ["--solver", "brute-force", "--out", tmp_path / "far.plan.json"]
     err = cli_fails(monkeypatch, capsys, "plan", write(tmp_path, FAR_APART), *args, code=3)
     assert "exceeds robot r1's budget by 9" in err
+
+
+def test_a_solution_without_claims_checks_valid(
+    mission_path: Path,
+    plan_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Routes and an assignment alone (a hand-written solution) claim no objective, costs or
+    entries: checked, it is valid, under the mission's objective."""
+    document = json.loads(plan_path.read_text())
+    bare = {k: document[k] for k in ("format", "routes", "assignment")}
+    path = write(plan_path.parent, json.dumps(bare), "bare.plan.json")
+    run_cli(monkeypatch, "check", mission_path, path)
+    assert "valid; objective minsum = 16" in capsys.readouterr().out
+
+
+def test_a_given_mission_is_checked_not_the_embedded_one(
+    mission_path: Path,
+    plan_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    path = _edited_plan(plan_path, lambda d: d["mission"]["sites"][1].__setitem__("cell", [9, 9]))
+    run_cli(monkeypatch, "check", mission_path, path)
+    assert "valid" in capsys.readouterr().out
+    err = cli_fails(monkeypatch, capsys, "check", path)  # the embedded one, named as such
+    assert_one_line_error(err, "edited.plan.json", "mission.sites[1] (s1).cell")

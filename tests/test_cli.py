@@ -123,3 +123,17 @@ def test_a_plan_that_cannot_be_written_exits_2_naming_the_file(monkeypatch, caps
     code, _, err = run(monkeypatch, capsys, "plan", "--solver", "ga-paper", "--out", str(out_file))
     assert code == 2 and "p.json: cannot write" in err.replace("\n", "")
     assert not (tmp_path / "missing-folder").exists()
+
+
+def test_one_uav_alone_simulates_without_a_separation(monkeypatch, capsys, tmp_path):
+    from helpers import tiny_mission
+    from uavmrta.planning.planner import plan_mission
+
+    mission = tiny_mission(
+        "\n".join(["......"] * 6),
+        ["{id: d, cell: [0, 0], depot: true}", "{id: s1, cell: [4, 4], measurements: [m1]}"],
+        ["{id: solo, sensors: [m1, m2]}"],
+    )
+    path = plan_mission(mission, seed=0).save(tmp_path / "solo.plan.json")
+    code, out, _ = run(monkeypatch, capsys, "simulate", str(path), "--out", str(tmp_path / "s"))
+    assert code == 0 and "tasks performed 1/1; minimum separation -;" in out.replace("\n", " ")

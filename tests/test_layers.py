@@ -67,18 +67,27 @@ def test_the_walk_sees_every_layer() -> None:
     assert {_own_part(p) for p in MODULES} == set(LAYERS)
 
 
-@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
-def test_no_module_imports_a_higher_layer(path: Path) -> None:
-    own = _own_part(path)
-    upward = []
+def upward_imports(path: Path, own: str) -> list[str]:
+    """Return every import of ``path`` (a module of layer ``own``) that is not allowed: of a
+    higher layer or a side-by-side one, or relative (which the walk could not place)."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.level > 0:
+            found.append(f"{path.name}:{node.lineno}: a relative import; import absolutely")
     for line, module, names in _imports(path):
         part = _part(module)
         if part is None or part == own:
             continue
-        if part == "" and set(names) <= {"__version__"} and names:
+        if part == "" and names and set(names) <= {"__version__"}:
             continue  # the version string, which the root defines and imports nothing for
         if LAYERS[part] >= LAYERS[own]:
-            upward.append(f"{path.name}:{line} imports {module} ({part or 'the package root'})")
+            found.append(f"{path.name}:{line} imports {module} ({part or 'the package root'})")
+    return found
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_no_module_imports_a_higher_layer(path: Path) -> None:
+    upward = upward_imports(path, _own_part(path))
     assert not upward, "\n".join(upward)
 
 
@@ -89,8 +98,16 @@ def test_no_module_passes_800_lines(path: Path) -> None:
 
 
 def test_an_upward_import_is_caught(tmp_path: Path) -> None:
-    # The walk itself: a planning module importing the simulator is reported.
+    # The rule itself, on modules written for it: upward, side by side, relative, allowed.
     module = tmp_path / "bad.py"
-    module.write_text("from uavmrta.sim.simulator import simulate_plan\n")
-    ((line, name, _),) = _imports(module)
-    assert (line, _part(name)) == (1, "sim") and LAYERS["sim"] > LAYERS["planning"]
+    module.write_text(
+        "from uavmrta.sim.simulator import simulate\n"
+        "import uavmrta.report.html\n"
+        "from . import sibling\n"
+        "from uavmrta.costs import SiteCosts\n"
+        "from uavmrta import __version__\n"
+    )
+    found = upward_imports(module, "planning")
+    assert [f.split(":")[1].split()[0] for f in found] == ["3", "1", "2"]
+    assert upward_imports(module, "cli") == [found[0]]  # only the relative one stays wrong
+    assert len(upward_imports(module, "export")) == 2  # relative, and report beside export

@@ -8,7 +8,7 @@ The public API (docs/api.md)::
     plan = uavmrta.plan(mission, objective="minmax", seed=1, time_limit=2)
     flight = uavmrta.simulate(plan, seed=1)
 
-Layers, lowest first: ``errors`` -> ``mission`` (file model) -> ``costs`` (Dijkstra per robot)
+Layers, lowest first: ``errors`` -> ``files`` (atomic writes) -> ``mission`` (file model) -> ``costs`` (Dijkstra per robot)
 -> ``planning`` (problem data, plans, checker, solvers) -> ``sim`` (flight) -> ``fleet`` ->
 ``supervise``, ``report``, ``export`` -> ``cli``. A layer never imports a higher one. The names
 below are loaded on first use, so that ``import uavmrta`` (and every process of a fleet, which

@@ -15,17 +15,21 @@ import sys
 import click
 from rich.markup import escape
 
-from uavmrta.cli.calibrate import calibrate
-from uavmrta.cli.check import check
+# The command modules, by module: importing their commands by name (``from uavmrta.cli.plan
+# import plan``) would rebind ``uavmrta.cli.plan`` to the command and hide the module.
+from uavmrta.cli import (
+    calibrate,
+    check,
+    export,
+    fleet,
+    plan,
+    run,
+    schema,
+    simulate,
+    supervise,
+    validate,
+)
 from uavmrta.cli.common import ExitCode, err
-from uavmrta.cli.export import export
-from uavmrta.cli.fleet import fleet
-from uavmrta.cli.plan import plan
-from uavmrta.cli.run import run
-from uavmrta.cli.schema import schema
-from uavmrta.cli.simulate import simulate
-from uavmrta.cli.supervise import supervise
-from uavmrta.cli.validate import validate
 from uavmrta.errors import InfeasibleError, InputError, SolverError
 
 
@@ -35,7 +39,18 @@ def cli() -> None:
     """Plan and fly multi-UAV inspection missions (Chakraa et al.)."""
 
 
-for command in (plan, check, validate, simulate, run, calibrate, schema, export, supervise, fleet):
+for command in (
+    plan.plan,
+    check.check,
+    validate.validate,
+    simulate.simulate,
+    run.run,
+    calibrate.calibrate,
+    schema.schema,
+    export.export,
+    supervise.supervise,
+    fleet.fleet,
+):
     cli.add_command(command)
 
 

@@ -26,11 +26,12 @@ def check(files: tuple[str, ...], instance: str | None) -> None:
     if len(files) > 2:
         raise click.UsageError("give at most MISSION and PLAN")
     mission, plan_path = (files[0], files[1]) if len(files) == 2 else (None, files[0])
-    plan = MissionPlan.load(plan_path, verify=False)
+    given = load_mission(mission) if mission else None
+    plan = MissionPlan.load(plan_path, mission=given, verify=False)
     verdict = verify_plan(
         plan,
         source=plan_path,
-        mission=load_mission(mission) if mission else None,
+        mission=given,
         instance=load_instance(instance) if instance else None,
     )
     if verdict.violations:

@@ -89,7 +89,9 @@ def fleet_id_option(help_text: str) -> Decorator:
     return click.option("--fleet-id", help=help_text)
 
 
-def page_options(host: str, port: str, default_port: int) -> Callable[..., Any]:
+def page_options(
+    host: str, port: str, default_port: int, host_help: str = "Address of the page."
+) -> Callable[..., Any]:
     """The supervision page's address: ``host`` and ``port`` options (127.0.0.1 by default)."""
 
     def decorate(command: Callable[..., Any]) -> Callable[..., Any]:
@@ -100,8 +102,6 @@ def page_options(host: str, port: str, default_port: int) -> Callable[..., Any]:
             show_default=True,
             help="Port of the page (0: any free port).",
         )(command)
-        return click.option(
-            host, default=DEFAULT_HOST, show_default=True, help="Address of the page."
-        )(command)
+        return click.option(host, default=DEFAULT_HOST, show_default=True, help=host_help)(command)
 
     return decorate

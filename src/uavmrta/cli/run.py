@@ -24,6 +24,7 @@ def run(mission: str | None, out_dir: str, seed: int) -> None:
     report whether planned cost predicts energy (MinSum) and flight time (MinMax)."""
     from uavmrta.mission import load_mission
     from uavmrta.report.experiment import run_experiments
+    from uavmrta.report.html import metres
 
     loaded = load_mission(mission_path(mission))
     with err.status("starting...") as status:
@@ -51,7 +52,7 @@ def run(mission: str | None, out_dir: str, seed: int) -> None:
     out.print(
         f"energy against cost (MinSum) r = [bold]{summary['energy_cost_r']:.4f}[/bold]; "
         f"time against cost (MinMax) r = [bold]{summary['time_cost_r']:.4f}[/bold]; "
-        f"minimum separation {summary['min_separation_m']:.1f} m"
+        f"minimum separation {metres(summary['min_separation_m'])}"
     )
     for text, ok in summary["checks"].items():
         out.print(f"  {'[green]ok[/green]' if ok else '[red]no[/red]'}  {escape(text)}")

@@ -35,22 +35,22 @@ def simulate(plan_path: str, out_dir: str, seed: int, wind: tuple[float, float] 
     with err.status("flying the plan..."):
         result = fly(plan, seed=seed, wind=wind)
     written = result.save(out_dir)
-    summary = result.summary
     table = Table(title=f"simulation of {plan_path}", title_justify="left")
     for column in ("robot", "status", "tasks", "flight time s", "energy Wh", "planned cost"):
         table.add_column(column, justify="left" if column in ("robot", "status") else "right")
-    for robot, entry in summary["robots"].items():
+    for robot, flown in result.robots.items():
         table.add_row(
             robot,
-            entry["status"],
-            str(entry["tasks_performed"]),
-            f"{entry['flight_time_s']:.1f}",
-            f"{entry['energy_wh']:.2f}",
-            f"{entry['planned_cost']:g}",
+            flown.status,
+            str(flown.tasks_performed),
+            f"{flown.flight_time_s:.1f}",
+            f"{flown.energy_wh:.2f}",
+            f"{flown.planned_cost:g}",
         )
     out.print(table)
+    separation = result.min_separation_m
     out.print(
-        f"tasks performed {summary['tasks_performed']}/{summary['tasks_planned']}; "
-        f"minimum separation {summary['min_separation_m']:.1f} m; logs in {escape(str(Path(out_dir)))} "
-        f"({', '.join(sorted(written))})"
+        f"tasks performed {result.tasks_performed}/{result.tasks_planned}; minimum separation "
+        f"{'-' if separation is None else f'{separation:.1f} m'}; logs in "
+        f"{escape(str(Path(out_dir)))} ({', '.join(sorted(written))})"
     )

@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     help="The plan flown: live, the one the fleet flies (required); with --replay, the one "
     "that was flown [the one plan file inside the replay folder].",
 )
-@page_options("--host", "--port", DEFAULT_PORT)
+@page_options("--host", "--port", DEFAULT_PORT, "Address to bind.")
 @group_option("Live: the fleet's multicast group.")
 @click.option(
     "--group-port", default=DEFAULT_GROUP_PORT, show_default=True,

@@ -145,6 +145,7 @@ def check_cell_paths(mission: Mission, plan: MissionPlan) -> tuple[str, ...]:
                 or cells[-1] != mission.sites[leg.target].cell
             ):
                 v.append(f"{name} does not run between its sites' cells")
+                continue  # its first cell may lie off the grid: the moves are not read
             total = 0.0
             for (x0, y0), (x1, y1) in itertools.pairwise(cells):
                 dx, dy = abs(x1 - x0), abs(y1 - y0)
@@ -152,11 +153,11 @@ def check_cell_paths(mission: Mission, plan: MissionPlan) -> tuple[str, ...]:
                 if max(dx, dy) != 1 or (diagonal and grid.connectivity == 4):
                     v.append(f"{name} jumps from {[x0, y0]} to {[x1, y1]}")
                     break
-                if diagonal and (grid.blocked[y0, x1] or grid.blocked[y1, x0]):
-                    v.append(f"{name} cuts an obstacle corner at {[x0, y0]} -> {[x1, y1]}")
-                    break
                 if not grid.contains((x1, y1)) or grid.blocked[y1, x1] or (x1, y1) in no_fly:
                     v.append(f"{name} enters cell {[x1, y1]}, not free for the robot")
+                    break
+                if diagonal and (grid.blocked[y0, x1] or grid.blocked[y1, x0]):
+                    v.append(f"{name} cuts an obstacle corner at {[x0, y0]} -> {[x1, y1]}")
                     break
                 total += (math.sqrt(2.0) if diagonal else 1.0) * robot.cost_factor
             else:

@@ -18,18 +18,18 @@ import itertools
 import json
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, NoReturn, cast
 
 from uavmrta.costs import SiteCosts
-from uavmrta.errors import PlanError
+from uavmrta.errors import MissionError, PlanError
 from uavmrta.files import write_text_atomic
 from uavmrta.mission.load import mission_from_document
 from uavmrta.mission.model import Cell, Mission
 from uavmrta.planning.checker import CheckReport
-from uavmrta.planning.plan import Plan, objective_value
+from uavmrta.planning.plan import Plan
 from uavmrta.planning.problem import OBJECTIVES, Objective, ProblemData
 from uavmrta.planning.solvers.base import SolveResult
 
@@ -127,9 +127,11 @@ class MissionPlan:
     """A plan file as a value. Two plans are equal when their files are.
 
     Attributes:
-        name: the mission's (or instance's) name; objective: "minsum" or "minmax".
-        objective_value: C_1 (sum of route costs) or C_2 (the longest route).
-        total_cost, max_cost: both objectives of this plan.
+        name: the mission's (or instance's) name; objective: "minsum" or "minmax" (None: a
+            hand-written file that names none; verifying settles it from the mission).
+        objective_value: C_1 (sum of route costs) or C_2 (the longest route) as the file
+            claims it (None: no claim; verifying sets the recomputed value).
+        total_cost, max_cost: both objectives of this plan (None: not claimed, as above).
         solution: the routes (site indices, depot left out) and the assignment of tasks.
         robots: per robot, its stops, legs and costs.
         sites: site ids by index; tasks: every task of the problem, site by site.
@@ -142,10 +144,10 @@ class MissionPlan:
     """
 
     name: str
-    objective: Objective
-    objective_value: float
-    total_cost: float
-    max_cost: float
+    objective: Objective | None
+    objective_value: float | None
+    total_cost: float | None
+    max_cost: float | None
     solution: Plan
     robots: tuple[RobotPlan, ...]
     sites: tuple[str, ...]
@@ -177,52 +179,16 @@ class MissionPlan:
         """
         if not report.ok:
             raise ValueError("only a plan that passed the checker becomes a MissionPlan")
-        plan = result.plan
-        robots = []
-        for k, route in enumerate(plan.routes):
-            stops = []
-            for site in route:
-                tasks = tuple(t for t in plan.tasks_of(k) if problem.task_site[t] == site)
-                stops.append(
-                    Stop(
-                        site,
-                        problem.site_ids[site],
-                        tasks,
-                        tuple(problem.measurement_ids[problem.task_measurement[t]] for t in tasks),
-                    )
-                )
-            visits = [0, *route, 0] if route else []
-            legs = tuple(
-                Leg(
-                    a,
-                    b,
-                    float(problem.cost[k, a, b]),
-                    tuple(costs.path(k, a, b)) if costs is not None else (),
-                )
-                for a, b in itertools.pairwise(visits)
-            )
-            budget = float(problem.budget[k])
-            finite = math.isfinite(budget)
-            robots.append(
-                RobotPlan(
-                    id=problem.robot_ids[k],
-                    index=k,
-                    sites=tuple(problem.site_ids[i] for i in route),
-                    stops=tuple(stops),
-                    legs=legs,
-                    route_cost=report.route_costs[k],
-                    budget=budget if finite else None,
-                    budget_used=report.route_costs[k] / budget if finite else None,
-                )
-            )
+        costs_of = report.route_costs
+        path = (lambda k, a, b: tuple(costs.path(k, a, b))) if costs is not None else None
         return cls(
             name=problem.name,
             objective=problem.objective,
             objective_value=report.objective_value,
-            total_cost=float(sum(report.route_costs)),
-            max_cost=float(max(report.route_costs)),
-            solution=plan,
-            robots=tuple(robots),
+            total_cost=float(sum(costs_of)),
+            max_cost=float(max(costs_of)),
+            solution=result.plan,
+            robots=robot_plans(problem, result.plan, costs_of, path),
             sites=tuple(problem.site_ids),
             tasks=tuple(
                 PlannedTask(
@@ -263,7 +229,7 @@ class MissionPlan:
         violation is a `PlanError` listing them. ``verify=False`` only parses (``uavmrta
         check`` verifies itself, to list the violations rather than fail on them).
         """
-        plan = cls.from_document(_read_json(path), source=str(path))
+        plan = cls.from_document(_read_json(path), source=str(path), mission=mission)
         return (
             plan.verified(source=str(path), mission=mission, instance=instance) if verify else plan
         )
@@ -275,8 +241,9 @@ class MissionPlan:
         mission: Mission | None = None,
         instance: ProblemData | None = None,
     ) -> MissionPlan:
-        """Return this plan marked checked once it passes `verify_plan` against ``instance``,
-        else ``mission``, else its own mission; `PlanError` listing every violation."""
+        """Return this plan, checked, once it passes `verify_plan` against ``instance``, else
+        ``mission`` (which it then carries), else its own mission; `PlanError` listing every
+        violation. The objective and its value are the recomputed ones."""
         from uavmrta.planning.verify import verify_plan
 
         verdict = verify_plan(self, source=source, mission=mission, instance=instance)
@@ -284,7 +251,16 @@ class MissionPlan:
             raise PlanError(
                 "does not match its mission: " + "; ".join(verdict.violations), location=source
             )
-        return replace(self, checked=True)
+        report = verdict.report
+        return replace(
+            self,
+            objective=verdict.problem.objective,
+            objective_value=report.objective_value,
+            total_cost=float(sum(report.route_costs)),
+            max_cost=float(max(report.route_costs, default=0.0)),
+            mission=mission if mission is not None and instance is None else self.mission,
+            checked=True,
+        )
 
     def save(self, path: str | Path) -> Path:
         """Write the plan file (UTF-8 JSON) atomically: a reader never sees half a file.
@@ -339,11 +315,14 @@ class MissionPlan:
     __hash__ = None  # type: ignore[assignment]
 
     @classmethod
-    def from_document(cls, document: object, *, source: str = "<plan>") -> MissionPlan:
+    def from_document(
+        cls, document: object, *, source: str = "<plan>", mission: Mission | None = None
+    ) -> MissionPlan:
         """Return the plan of a parsed JSON document; `PlanError` naming a malformed field.
 
-        Only types and signs are checked here: whether an index names a robot or a site of the
-        mission, and every constraint, is `uavmrta.planning.verify`'s.
+        Only types, signs and finiteness are checked here: whether an index names a robot or a
+        site of the mission, and every constraint, is `uavmrta.planning.verify`'s. With
+        ``mission`` given (the plan is checked against it) the embedded one is not read.
         """
         if not isinstance(document, dict):
             raise PlanError("a plan file is a JSON object", location=source)
@@ -371,27 +350,19 @@ class MissionPlan:
         if not isinstance(solver_doc, dict):
             read.fail("solver", "must be an object")
         mission_doc = document.get("mission")
-        mission = (
-            mission_from_document(mission_doc, source=source)
-            if isinstance(mission_doc, dict)
-            else None
-        )
-        objective = document.get("objective", mission.objective if mission else "minsum")
-        if objective not in OBJECTIVES:
+        if mission is None and isinstance(mission_doc, dict):
+            mission = _embedded_mission(mission_doc, source)
+        objective = document.get("objective")
+        if objective is not None and objective not in OBJECTIVES:
             read.fail("objective", f"must be one of {', '.join(OBJECTIVES)}")
         solution = Plan.of(cast(list[list[int]], routes), cast(list[int], assignment))
-        costs = [r.route_cost for r in robots]
         claimed = document.get("objective_value")
         return cls(
             name=read.string("name", document.get("name", "plan")),
-            objective=cast(Objective, objective),
-            objective_value=(
-                objective_value(cast(Objective, objective), costs)
-                if claimed is None
-                else read.number("objective_value", claimed)
-            ),
-            total_cost=read.number("total_cost", document.get("total_cost", sum(costs))),
-            max_cost=read.number("max_cost", document.get("max_cost", max(costs, default=0.0))),
+            objective=cast(Objective | None, objective),
+            objective_value=None if claimed is None else read.number("objective_value", claimed),
+            total_cost=read.optional_number("total_cost", document.get("total_cost")),
+            max_cost=read.optional_number("max_cost", document.get("max_cost")),
             solution=solution,
             robots=robots,
             sites=read.strings("sites", document.get("sites", [])),
@@ -417,6 +388,12 @@ class MissionPlan:
         plans can be {action}``), a malformed file or a plan that breaks its mission."""
         plan = cls.load(path, verify=False)
         mission = plan.require_mission(action, source=str(path))
+        if plan.solution.assignment and not plan.robots:
+            raise PlanError(
+                f"has no per-robot entries (stops and legs): nothing to be {action}",
+                item="robots",
+                location=str(path),
+            )
         return plan.verified(source=str(path)), mission
 
     # --- what the layers above ask of a plan --------------------------------------------------
@@ -449,6 +426,53 @@ class MissionPlan:
         return bool(self.solver.stats.get("interrupted", False))
 
 
+def robot_plans(
+    problem: ProblemData,
+    solution: Plan,
+    route_costs: Sequence[float],
+    path: Callable[[int, int, int], tuple[Cell, ...]] | None = None,
+) -> tuple[RobotPlan, ...]:
+    """Return every robot's entry of a plan: the stops, legs and costs its solution implies.
+
+    ``path(k, a, b)`` gives leg cells (a mission plan); None leaves legs without cells. The
+    writer builds the file with this and the verifier compares a file against it, so what is
+    flown (the stops) can only be what was checked (the routes and the assignment).
+    """
+    robots = []
+    for k, route in enumerate(solution.routes):
+        stops = []
+        for site in route:
+            tasks = tuple(t for t in solution.tasks_of(k) if problem.task_site[t] == site)
+            stops.append(
+                Stop(
+                    site,
+                    problem.site_ids[site],
+                    tasks,
+                    tuple(problem.measurement_ids[problem.task_measurement[t]] for t in tasks),
+                )
+            )
+        visits = [0, *route, 0] if route else []
+        legs = tuple(
+            Leg(a, b, float(problem.cost[k, a, b]), path(k, a, b) if path is not None else ())
+            for a, b in itertools.pairwise(visits)
+        )
+        budget = float(problem.budget[k])
+        finite = math.isfinite(budget)
+        robots.append(
+            RobotPlan(
+                id=problem.robot_ids[k],
+                index=k,
+                sites=tuple(problem.site_ids[i] for i in route),
+                stops=tuple(stops),
+                legs=legs,
+                route_cost=float(route_costs[k]),
+                budget=budget if finite else None,
+                budget_used=float(route_costs[k]) / budget if finite else None,
+            )
+        )
+    return tuple(robots)
+
+
 def _robot_document(robot: RobotPlan, *, cells: bool) -> dict[str, Any]:
     legs = []
     for leg in robot.legs:
@@ -476,6 +500,15 @@ def _robot_document(robot: RobotPlan, *, cells: bool) -> dict[str, Any]:
     }
 
 
+def _embedded_mission(document: dict[str, Any], source: str) -> Mission:
+    """Return the mission a plan embeds; its faults are named under ``mission.``."""
+    try:
+        return mission_from_document(document, source=source)
+    except MissionError as exc:
+        item = f"mission.{exc.item}" if exc.item else "mission"
+        raise PlanError(exc.message, item=item, location=exc.location) from None
+
+
 def _as_json(value: dict[str, Any]) -> dict[str, Any]:
     return cast(dict[str, Any], json.loads(json.dumps(value)))
 
@@ -490,6 +523,8 @@ def _read_json(path: str | Path) -> object:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise PlanError(f"not valid JSON: {exc.msg}", location=f"{source}:{exc.lineno}") from None
+    except ValueError as exc:  # an integer of more digits than Python converts
+        raise PlanError(f"not a plan file: {exc}", location=source) from None
     except RecursionError:
         raise PlanError("nested too deeply to be a plan file", location=source) from None
 
@@ -541,7 +576,7 @@ class _Reader:
     def mapping(self, item: str, value: object) -> Mapping[str, Any]:
         if not isinstance(value, dict):
             self.fail(item, "must be an object")
-        return cast(dict[str, Any], value)
+        return dict(value)  # the plan's own, not the caller's document
 
     def task(self, item: str, value: object) -> PlannedTask:
         if not isinstance(value, dict):
@@ -622,11 +657,12 @@ def _is_int(value: object) -> bool:
 
 
 def _is_number(value: object) -> bool:
-    return (
-        isinstance(value, int | float)
-        and not isinstance(value, bool)
-        and math.isfinite(cast(float, value))
-    )
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer literal too large for a float
+        return False
 
 
 def _int_lists(value: object) -> bool:

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from uavmrta.errors import PlanError
 from uavmrta.mission.model import Mission
-from uavmrta.planning.checker import CheckReport, check_cell_paths, check_plan
+from uavmrta.planning.checker import TOLERANCE, CheckReport, check_cell_paths, check_plan
 from uavmrta.planning.mission_problem import problem_from_mission
 from uavmrta.planning.problem import ProblemData
 
@@ -42,7 +42,7 @@ def verify_plan(
     not have."""
     path_violations: tuple[str, ...] = ()
     if instance is not None:
-        problem = instance.with_objective(plan.objective)
+        problem = instance.with_objective(plan.objective) if plan.objective else instance
     else:
         mission = mission or plan.mission
         if mission is None:
@@ -60,7 +60,54 @@ def verify_plan(
         claimed_objective=plan.objective_value,
         claimed_route_costs=tuple(r.route_cost for r in plan.robots),
     )
-    return Verification(problem, report, report.violations + path_violations)
+    # A hand-written solution (routes and assignment only) claims no entries to compare; a
+    # solution naming sites or robots the problem lacks has no entries to derive.
+    solution = plan.solution
+    derivable = (
+        bool(report.route_costs)
+        and all(0 < i < problem.num_sites for route in solution.routes for i in route)
+        and all(0 <= k < problem.num_robots for k in solution.assignment)
+    )
+    claims = plan.robots or plan.total_cost is not None or plan.max_cost is not None
+    entries = _entry_violations(plan, problem, report) if derivable and claims else ()
+    return Verification(problem, report, report.violations + entries + path_violations)
+
+
+def _entry_violations(
+    plan: MissionPlan, problem: ProblemData, report: CheckReport
+) -> tuple[str, ...]:
+    """Return how the per-robot entries and totals differ from what the routes and the
+    assignment imply: the stops are what the simulator, the fleet and the exports fly."""
+    from uavmrta.planning.mission_plan import robot_plans
+
+    v: list[str] = []
+    expected = robot_plans(problem, plan.solution, report.route_costs)
+    if len(plan.robots) != len(expected):
+        v.append(f"the plan has {len(plan.robots)} robot entries for {len(expected)} robots")
+    for k, (claimed, want) in enumerate(zip(plan.robots, expected, strict=False)):
+        if (claimed.id, claimed.index) != (want.id, want.index):
+            v.append(f"robots[{k}] is {claimed.id} (index {claimed.index}), not {want.id}")
+            continue
+        name = f"robot {want.id}"
+        if claimed.stops != want.stops:
+            v.append(f"{name}'s stops do not match its route and the tasks assigned to it")
+        if claimed.sites != want.sites:
+            v.append(f"{name}'s site ids {list(claimed.sites)} are not its route's")
+        legs = [(leg.origin, leg.target) for leg in claimed.legs]
+        if legs != [(leg.origin, leg.target) for leg in want.legs]:
+            v.append(f"{name}'s legs do not follow its route")
+        elif not all(_close(a.cost, b.cost) for a, b in zip(claimed.legs, want.legs, strict=True)):
+            v.append(f"{name}'s leg costs are not c(i, i', k) of the problem")
+    total, longest = sum(report.route_costs), max(report.route_costs, default=0.0)
+    if plan.total_cost is not None and not _close(plan.total_cost, total):
+        v.append(f"the plan claims total cost {plan.total_cost:g}; recomputed {total:g}")
+    if plan.max_cost is not None and not _close(plan.max_cost, longest):
+        v.append(f"the plan claims longest route {plan.max_cost:g}; recomputed {longest:g}")
+    return tuple(v)
+
+
+def _close(a: float, b: float) -> bool:
+    return abs(a - b) <= TOLERANCE * max(1.0, abs(a), abs(b))
 
 
 def _unknown_index(plan: MissionPlan, num_robots: int, num_sites: int) -> str | None:

@@ -23,7 +23,7 @@ from uavmrta.planning.problem import Objective
 from uavmrta.planning.solvers import DEFAULT_SOLVER
 from uavmrta.report import figures as fig
 from uavmrta.report.analysis import correlations, experiment_numbers, sequences
-from uavmrta.report.html import write_report
+from uavmrta.report.html import metres, write_report
 from uavmrta.sim.flight_logs import FlightLogs, read_flight_logs
 from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.simulator import simulate
@@ -86,7 +86,9 @@ def _summary(
     minsum, minmax = numbers["minsum"], numbers["minmax"]
     energy_r = minsum["energy_vs_cost"]["r"]
     time_r = minmax["time_vs_cost"]["r"]
-    separation = min(minsum["min_separation_m"], minmax["min_separation_m"])
+    # None: never two UAVs airborne at once (a one-robot flight), so nothing to keep apart.
+    apart = [n["min_separation_m"] for n in (minsum, minmax) if n["min_separation_m"] is not None]
+    separation = min(apart) if apart else None
     used = [r.id for r in plans["minsum"].flying_robots]
     half = MIN_SEPARATION_FRACTION * SimulationParams().safety_distance_m
     checks = {
@@ -104,8 +106,9 @@ def _summary(
         ]
         == minsum["tasks_planned"]
         and minmax["tasks_performed"] == minmax["tasks_planned"],
-        f"minimum separation between UAVs {separation:.1f} m >= half the avoidance distance ({half:g} m)": separation
-        >= half,
+        f"minimum separation between UAVs {metres(separation)} >= half the avoidance distance ({half:g} m)": separation
+        is None
+        or separation >= half,
     }
     return {
         "mission": mission.name,

@@ -19,6 +19,11 @@ img { max-width: 100%; border: 1px solid #eee; margin: 0.4em 0; }
 """
 
 
+def metres(value: float | None) -> str:
+    """Return a distance for the report, or "- (one UAV at a time)" where there is none."""
+    return "- (one UAV at a time)" if value is None else f"{value:.1f} m"
+
+
 def _image(path: Path, alt: str) -> str:
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
@@ -60,7 +65,7 @@ def _experiment(name: str, numbers: dict[str, Any], quantity: str) -> str:
         f"{numbers['flown_energy_wh']:.2f} Wh in all, mission complete after "
         f"{numbers['flown_completion_time_s']:.1f} s. Tasks performed "
         f"{numbers['tasks_performed']}/{numbers['tasks_planned']}; minimum separation between "
-        f"UAVs {numbers['min_separation_m']:.1f} m. {quantity.capitalize()} against cost, all "
+        f"UAVs {metres(numbers['min_separation_m'])}. {quantity.capitalize()} against cost, all "
         f"robots: r = <b>{pooled['r']:.4f}</b>, {pooled['slope']:.4g} {unit} per cost unit.</p>"
         + _table(
             [

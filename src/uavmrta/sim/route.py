@@ -1,6 +1,6 @@
 """Flyable routes: a plan's Dijkstra cell paths turned into smoothed ENU waypoints per UAV.
 
-A leg of the plan file is a chain of grid cells; flying from centre to centre would stop and turn
+A leg of a `MissionPlan` is a chain of grid cells; flying from centre to centre would stop and turn
 at every cell. The waypoints here are the cell centres (`Grid.centre_m`) thinned by greedy
 line-of-sight shortcutting: from each kept waypoint, jump to the farthest later one that a
 straight segment reaches with a clearance from every blocked cell (and from the grid's edge).

@@ -1,6 +1,6 @@
 """Batch simulation of a whole plan: every UAV flown together at a fixed step, by the flight core.
 
-The plan file (with its embedded mission) gives each robot's route (`uavmrta.sim.route`).
+A `MissionPlan` (its mission embedded) gives each robot's route (`uavmrta.sim.route`).
 `FlightCore` steps all UAVs as numpy arrays through the existing components: the cascaded
 controller (`sim.control`), the multirotor dynamics with wind and GPS (`sim.dynamics`), the
 repulsive field (`sim.avoidance`, fed the GPS-measured positions, as on the real vehicles), the
@@ -426,9 +426,15 @@ def simulate(
 def plan_routes(
     plan: MissionPlan, params: SimulationParams | None = None
 ) -> tuple[Mission, list[RobotRoute]]:
-    """Return a plan's mission and the route of each of its flying robots."""
+    """Return a plan's mission and the route of each of its flying robots.
+
+    A plan not yet checked (built with `MissionPlan.from_document`, or loaded with
+    ``verify=False``) is verified first: nothing unchecked is flown (`PlanError` otherwise).
+    """
     p = params if params is not None else SimulationParams()
     mission = plan.require_mission("flown")
+    if not plan.checked:
+        plan = plan.verified()
     routes = robot_routes(
         plan, mission, safety_distance_m=p.safety_distance_m, clearance_m=p.clearance_m
     )
