@@ -125,6 +125,13 @@ MISSION_CASES: dict[str, tuple[str | bytes, tuple[str, ...]]] = {
         _edit("    budget: 100", "    budget: 100\n    budget: 50"),
         ("mission.yaml:28", "duplicate key 'budget'", "line 27"),
     ),
+    # Ids name files and page elements: a path, a hidden name or markup is refused at load.
+    "robot-id-a-path": (_edit("  - id: r2", '  - id: "../../x"'), ("robots[1]", "id")),
+    "robot-id-dot-dot": (_edit("  - id: r2", '  - id: ".."'), ("robots[1]", "id")),
+    "site-id-markup": (
+        _edit("  - id: s2", '  - id: "<img src=x onerror=alert(1)>"'),
+        ("sites[2]", "id"),
+    ),
     "duplicate-site-id": (
         _edit("  - id: s2", "  - id: s1"),
         ("mission.yaml:21", "sites[2]", "duplicate id 's1'"),
@@ -696,3 +703,25 @@ def test_a_given_mission_is_checked_not_the_embedded_one(
     assert "valid" in capsys.readouterr().out
     err = cli_fails(monkeypatch, capsys, "check", path)  # the embedded one, named as such
     assert_one_line_error(err, "edited.plan.json", "mission.sites[1] (s1).cell")
+
+
+def test_a_mission_name_never_makes_plan_write_outside_the_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "work").mkdir()
+    path = write(tmp_path / "work", BASE.replace("name: tiny", "name: ../escaped"))
+    monkeypatch.chdir(tmp_path / "work")
+    run_cli(monkeypatch, "plan", path, "--solver", "brute-force")
+    assert [p.name for p in (tmp_path / "work").glob("*.plan.json")] == ["escaped-minsum.plan.json"]
+    assert not list(tmp_path.glob("*.plan.json"))
+
+
+def test_an_unwritable_out_is_refused_before_solving(
+    mission_path: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    out = tmp_path / "missing" / "p.json"
+    err = cli_fails(monkeypatch, capsys, "plan", mission_path, "--out", out)
+    assert_one_line_error(err, "p.json", "cannot write: no such folder")

@@ -7,7 +7,9 @@ same: the plan is valid but the search did not run its course, and a script that
 
 from __future__ import annotations
 
+import re
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
@@ -15,7 +17,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from uavmrta.cli.common import ExitCode, err, mission_path, out, solver_progress
-from uavmrta.errors import InfeasibleError
+from uavmrta.errors import InfeasibleError, InputError
 
 if TYPE_CHECKING:
     from uavmrta.planning.mission_plan import MissionPlan
@@ -99,6 +101,10 @@ def plan(
         loaded = load_mission(mission_path(mission))
         problem, costs = problem_from_mission(loaded, objective=objective)  # type: ignore[arg-type]
 
+    # Refused before solving: a search of minutes should not end in an unwritable path.
+    path = Path(out_path) if out_path else Path(_file_name(problem.name, problem.objective))
+    if not path.parent.is_dir():
+        raise InputError("cannot write: no such folder", location=str(path))
     label = f"{solver} {problem.objective}"
     try:
         with (
@@ -128,7 +134,7 @@ def plan(
         # Stopped before the search reached the budgets: not a verdict on the mission (exit 3).
         err.print(f"interrupted: no plan within every budget found yet; {escape(str(exc))}")
         sys.exit(ExitCode.INTERRUPTED)
-    path = result.save(out_path or f"{problem.name}-{problem.objective}.plan.json")
+    result.save(path)
     if as_json:
         click.echo(result.dumps())
     else:
@@ -147,6 +153,13 @@ def plan(
             )
         (err if as_json else out).print(note)
         sys.exit(ExitCode.INTERRUPTED)
+
+
+def _file_name(name: str, objective: str) -> str:
+    """Return the default plan file name, ``NAME-OBJECTIVE.plan.json``, from a mission name
+    made safe for a file name (a name such as ``../x`` must not write outside the folder)."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "-", name).lstrip(".-") or "plan"
+    return f"{safe}-{objective}.plan.json"
 
 
 def print_plan(plan: MissionPlan) -> None:

@@ -30,8 +30,10 @@ Identifier = Annotated[
     Field(
         min_length=1,
         max_length=64,
-        pattern=r"^[A-Za-z0-9_.\-]+$",
-        description="Letters, digits, '_', '-' and '.' only.",
+        # Ids name output files (one per UAV) and page elements: no path separator, and no
+        # leading dot, so neither "." nor ".." nor a hidden file.
+        pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$",
+        description="Letters, digits, '_', '-' and '.' only, not starting with '.'.",
     ),
 ]
 Cell = tuple[Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)]]
