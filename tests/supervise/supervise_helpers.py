@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import json
 import shutil
+import time
 from pathlib import Path
+from typing import Any
 
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.simulator import simulate
@@ -68,3 +70,26 @@ def telemetry(
         stop=stop,
         tasks=tasks,
     ).encode()
+
+
+def wait_until(page: Any, expression: str, timeout_s: float, arg: Any = None) -> None:
+    """Poll a page until ``expression`` (a function of ``arg`` when given) is true.
+
+    Playwright's ``wait_for_function`` evaluates with ``eval`` inside the page, which the page's
+    Content-Security-Policy forbids; ``page.evaluate`` runs through DevTools, which it allows.
+    """
+    deadline = time.monotonic() + timeout_s
+    while not page.evaluate(expression, arg):
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"the page never got to {expression!r} in {timeout_s:g} s")
+        time.sleep(0.05)
+
+
+def csp_violations(page: Any) -> list[str]:
+    """Return a list that collects the page's Content-Security-Policy violations (console)."""
+    found: list[str] = []
+    page.on(
+        "console",
+        lambda m: "Content Security Policy" in m.text and found.append(m.text),
+    )
+    return found

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from supervise_helpers import CHROMIUM, CHROMIUM_FLAGS, replay_folder
+from supervise_helpers import CHROMIUM, CHROMIUM_FLAGS, csp_violations, replay_folder, wait_until
 
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.supervise import find_plan, replay_document, scene_document
@@ -42,11 +42,12 @@ def test_the_replay_draws_everything_and_moves(page_url, tmp_path):
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             errors: list[str] = []
             page.on("pageerror", lambda e: errors.append(str(e)))
+            blocked = csp_violations(page)
             page.on("requestfailed", lambda r: errors.append(f"failed {r.url}"))
             outside = []
             page.on("request", lambda r: r.url.startswith(url) or outside.append(r.url))
             page.goto(url)
-            page.wait_for_function("window.uavmrta && window.uavmrta.ready", timeout=10_000)
+            wait_until(page, "window.uavmrta && window.uavmrta.ready", 10.0)
             drawn_sites = page.eval_on_selector_all("g.site", "gs => gs.map(g => g.dataset.site)")
             assert drawn_sites == [s["id"] for s in scene["sites"]]
             assert page.locator("circle.obstacle").count() == len(scene["obstacles"]) == 1
@@ -62,7 +63,7 @@ def test_the_replay_draws_everything_and_moves(page_url, tmp_path):
             assert len(before) == 4
             page.select_option("#speed", "50")
             page.click("#play")
-            page.wait_for_function("window.uavmrta.state.t > 20", timeout=10_000)
+            wait_until(page, "window.uavmrta.state.t > 20", 10.0)
             page.click("#play")  # pause
             paused_at = page.evaluate("window.uavmrta.state.t")
             after = markers()
@@ -81,6 +82,7 @@ def test_the_replay_draws_everything_and_moves(page_url, tmp_path):
             assert statuses == ["mission complete"] * 4
             page.screenshot(path=str(tmp_path / "replay-end.png"))
             assert not errors and not outside, (errors, outside)
+            assert not blocked, blocked  # the page works under its own CSP
         finally:
             browser.close()
     assert (tmp_path / "replay-midway.png").stat().st_size > 10_000

@@ -19,7 +19,7 @@ import threading
 import time
 
 import pytest
-from supervise_helpers import CHROMIUM, CHROMIUM_FLAGS, golden_plan
+from supervise_helpers import CHROMIUM, CHROMIUM_FLAGS, csp_violations, golden_plan, wait_until
 
 from uavmrta.fleet.transport import DEFAULT_GROUP, multicast_problem
 
@@ -85,24 +85,24 @@ def test_the_live_page_follows_a_flying_fleet(tmp_path):
                 outside: list[str] = []
                 page.on("request", lambda r: r.url.startswith(url) or outside.append(r.url))
                 page.goto(url)
-                page.wait_for_function("window.uavmrta && window.uavmrta.ready", timeout=10_000)
+                blocked = csp_violations(page)
+                wait_until(page, "window.uavmrta && window.uavmrta.ready", 10.0)
                 drawn = page.eval_on_selector_all("g.site", "gs => gs.map(g => g.dataset.site)")
                 assert drawn == [s["id"] for s in plan["mission"]["sites"]]
                 assert page.locator("circle.obstacle").count() == 1
                 assert page.locator("rect.cell-blocked").count() > 0
                 assert page.locator("#task-list li.pending").count() == 15
                 # every UAV heard, then every marker moves with the telemetry
-                page.wait_for_function(
-                    "document.querySelectorAll('circle.uav[cx]').length === 4", timeout=30_000
-                )
+                wait_until(page, "document.querySelectorAll('circle.uav[cx]').length === 4", 30.0)
                 before = _markers(page)
                 t_before = page.evaluate("window.uavmrta.state.t")
-                page.wait_for_function(
+                wait_until(
+                    page,
                     """(before) => [...document.querySelectorAll('circle.uav')].every(
                         (c, i) => c.getAttribute('cx') !== before[i][0]
                                || c.getAttribute('cy') !== before[i][1])""",
+                    20.0,
                     arg=before,
-                    timeout=20_000,
                 )
                 assert page.evaluate("window.uavmrta.state.t") > t_before
                 page.wait_for_selector("#task-list li.done", timeout=30_000)
@@ -119,6 +119,7 @@ def test_the_live_page_follows_a_flying_fleet(tmp_path):
                 )
                 page.screenshot(path=str(tmp_path / "live-end.png"))
                 assert not errors and not outside, (errors, outside)
+                assert not blocked, blocked  # the page works under its own CSP
             finally:
                 browser.close()
     finally:

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import http.client
 import json
+from pathlib import Path
 
 import pytest
 
+from uavmrta.supervise import server as server_module
 from uavmrta.supervise.server import DEFAULT_HOST, SupervisionServer
 
 
@@ -74,3 +76,16 @@ def test_refuses_paths_outside_what_it_serves(server, path):
 
 def test_other_methods_are_not_allowed(server):
     assert get(server, "/", method="POST")[0] == 501
+
+
+def test_every_answer_confines_the_page_to_this_server(server):
+    # default-src 'self': no inline script or style attribute, no other origin.
+    for path in ("/", "/static/app.js", "/api/scene"):
+        connection = http.client.HTTPConnection(*server.address, timeout=5)
+        connection.request("GET", path)
+        response = connection.getresponse()
+        response.read()
+        connection.close()
+        assert response.getheader("Content-Security-Policy") == "default-src 'self'", path
+    page_script = (Path(server_module.__file__).parent / "static" / "app.js").read_text("utf-8")
+    assert "innerHTML" not in page_script and "style:" not in page_script

@@ -27,6 +27,7 @@ logger = logging.getLogger(__name__)
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
+CONTENT_SECURITY_POLICY = "default-src 'self'"
 
 #: The page's assets shipped in the package, by the name they are served under.
 ASSETS = {
@@ -102,6 +103,9 @@ def _handler(
             self.send_header("Content-Length", str(len(resource.body)))
             self.send_header("Cache-Control", "no-store")
             self.send_header("X-Content-Type-Options", "nosniff")
+            # Nothing but this server's own files runs or styles the page: no inline script,
+            # no style attribute, no other origin (the page renders every name as text).
+            self.send_header("Content-Security-Policy", CONTENT_SECURITY_POLICY)
             self.end_headers()
             if not head_only:
                 self.wfile.write(resource.body)

@@ -21,6 +21,14 @@ function html(name, attrs, text, parent) {
   return node;
 }
 
+// A colour swatch set through the CSSOM: the page's Content-Security-Policy (default-src
+// 'self') refuses style attributes, and no data ever reaches the page as markup.
+function swatch(colour, parent) {
+  const node = html("span", { class: "swatch" }, undefined, parent);
+  node.style.background = colour;
+  return node;
+}
+
 function clockText(t) {
   const m = Math.floor(t / 60);
   const s = t - 60 * m;
@@ -104,13 +112,13 @@ function drawScene(scene) {
   const legend = document.getElementById("legend");
   for (const m of scene.measurements) {
     const li = html("li", { "data-measurement": m.id }, undefined, legend);
-    html("span", { class: "swatch", style: `background:${colour[m.id]}` }, undefined, li);
+    swatch(colour[m.id], li);
     li.appendChild(document.createTextNode(`${m.id} ${m.name && m.name !== m.id ? m.name : ""}`));
   }
   const extra = [["#546e7a", "obstacle cells"], ["rgba(120,120,120,0.5)", "obstacles"], ["#000", "depot"]];
   for (const [c, text] of extra) {
     const li = html("li", {}, undefined, legend);
-    html("span", { class: "swatch", style: `background:${c}` }, undefined, li);
+    swatch(c, li);
     li.appendChild(document.createTextNode(text));
   }
 }
@@ -129,7 +137,8 @@ function buildPage(scene, ids, mode) {
     const c = PALETTE[n % PALETTE.length];
     const row = html("tr", { "data-robot": id }, undefined, tbody);
     const cells = ["id", "battery", "task", "status"].map((k) => html("td", { class: k }, "", row));
-    cells[0].innerHTML = `<span class="swatch" style="background:${c}"></span>${id}`;
+    swatch(c, cells[0]);
+    cells[0].append(id);
     return {
       id, row, cells,
       trail: el("polyline", { class: "trail", "data-robot": id, stroke: c, "stroke-width": 0.6 }, trails),
