@@ -125,6 +125,27 @@ MISSION_CASES: dict[str, tuple[str | bytes, tuple[str, ...]]] = {
         _edit("    budget: 100", "    budget: 100\n    budget: 50"),
         ("mission.yaml:28", "duplicate key 'budget'", "line 27"),
     ),
+    # Every number finite and in its documented range, named with its line.
+    "nan-altitude": (
+        _edit("    longitude: 0.1", "    longitude: 0.1\n    altitude: .nan"),
+        ("mission.yaml:9", "map.georef.altitude", "finite"),
+    ),
+    "infinite-cell-size": (
+        _edit("cell_size: 10.0", "cell_size: .inf"),
+        ("map.cell_size", "finite"),
+    ),
+    "infinite-cost-factor": (
+        _edit("    budget: 100", "    budget: 100\n    cost_factor: .inf"),
+        ("robots[0] (r1).cost_factor", "finite"),
+    ),
+    "huge-circle": (
+        _edit("obstacles: []", "obstacles: [{circle: [35, 35], radius: 1e308}]"),
+        ("obstacles[0]", "radius", "less than or equal"),
+    ),
+    "nan-circle-centre": (
+        _edit("obstacles: []", "obstacles: [{circle: [.nan, 35], radius: 3}]"),
+        ("obstacles[0]", "finite"),
+    ),
     # Ids name files and page elements: a path, a hidden name or markup is refused at load.
     "robot-id-a-path": (_edit("  - id: r2", '  - id: "../../x"'), ("robots[1]", "id")),
     "robot-id-dot-dot": (_edit("  - id: r2", '  - id: ".."'), ("robots[1]", "id")),
@@ -725,3 +746,28 @@ def test_an_unwritable_out_is_refused_before_solving(
     out = tmp_path / "missing" / "p.json"
     err = cli_fails(monkeypatch, capsys, "plan", mission_path, "--out", out)
     assert_one_line_error(err, "p.json", "cannot write: no such folder")
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--port", "70000"], "'--port'"),
+        (["--speed", "nan"], "'--speed'"),
+        (["--speed", "0"], "'--speed'"),
+        (["--rate", "1e308"], "'--rate'"),
+        (["--loss", "1"], "'--loss'"),
+        (["--start-at", "1e300"], "'--start-at'"),
+        (["--start-at", "5"], "--start-at"),
+        (["--mavlink", "garbage"], "'--mavlink'"),
+        (["--mavlink", "udpout:127.0.0.1:99999"], "'--mavlink'"),
+    ],
+)
+def test_bad_fleet_options_exit_2_before_any_uav_starts(
+    args: list[str],
+    fragment: str,
+    plan_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    err = cli_fails(monkeypatch, capsys, "fleet", plan_path, "--no-supervise", *args)
+    assert_one_line_error(err, fragment)

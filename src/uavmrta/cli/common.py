@@ -4,6 +4,8 @@ solver's progress bar, and the click options that several commands take."""
 from __future__ import annotations
 
 import enum
+import math
+import re
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -62,6 +64,51 @@ def solver_progress(label: str, enabled: bool) -> Iterator[Callable[[float, floa
             bar.update(task, completed=fraction, best=f"{best:g}")
 
         yield update
+
+
+class FiniteFloat(click.ParamType):
+    """A finite number in a range (click's FloatRange lets NaN through every bound)."""
+
+    name = "number"
+
+    def __init__(
+        self, low: float, high: float, *, low_open: bool = False, high_open: bool = False
+    ) -> None:
+        self.low, self.high, self.low_open, self.high_open = low, high, low_open, high_open
+
+    def convert(
+        self, value: Any, param: click.Parameter | None, ctx: click.Context | None
+    ) -> float:
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+        below = x <= self.low if self.low_open else x < self.low
+        above = x >= self.high if self.high_open else x > self.high
+        if not math.isfinite(x) or below or above:
+            left, right = "(" if self.low_open else "[", ")" if self.high_open else "]"
+            self.fail(f"{value!r} is not in {left}{self.low:g}, {self.high:g}{right}", param, ctx)
+        return x
+
+
+MAVLINK_ENDPOINT = re.compile(r"^(udpout|udpin|udp|tcp|tcpin):([A-Za-z0-9.\-]+):(\d{1,5})$")
+
+
+def check_mavlink_endpoint(
+    ctx: click.Context, param: click.Parameter, value: str | None
+) -> str | None:
+    """Refuse a MAVLink endpoint that is not ``KIND:HOST:PORT`` before any UAV starts."""
+    if value is None:
+        return None
+    match = MAVLINK_ENDPOINT.match(value)
+    if match is None or not 1 <= int(match.group(3)) <= 65535:
+        raise click.BadParameter(
+            f"{value!r} is not KIND:HOST:PORT (KIND udpout, udpin, udp, tcp or tcpin; "
+            "PORT 1-65535), e.g. udpout:127.0.0.1:14550",
+            ctx,
+            param,
+        )
+    return value
 
 
 Decorator = Callable[[Callable[..., Any]], Callable[..., Any]]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import sys
+import time
 from typing import TYPE_CHECKING
 
 import click
@@ -11,6 +12,8 @@ from rich.table import Table
 
 from uavmrta.cli.common import (
     ExitCode,
+    FiniteFloat,
+    check_mavlink_endpoint,
     err,
     fleet_id_option,
     group_option,
@@ -32,14 +35,34 @@ if TYPE_CHECKING:
 @click.command()
 @plan_argument()
 @click.option(
-    "--speed", type=float, default=1.0, show_default=True, help="Simulated s per wall-clock s."
+    "--speed",
+    type=FiniteFloat(0.0, 1000.0, low_open=True),
+    default=1.0,
+    show_default=True,
+    help="Simulated s per wall-clock s.",
 )
 @group_option()
-@click.option("--port", type=int, default=DEFAULT_PORT, show_default=True, help="UDP port.")
-@click.option("--ttl", type=int, default=DEFAULT_TTL, show_default=True, help="Multicast TTL.")
+@click.option(
+    "--port",
+    type=click.IntRange(1, 65535),
+    default=DEFAULT_PORT,
+    show_default=True,
+    help="UDP port.",
+)
+@click.option(
+    "--ttl",
+    type=click.IntRange(0, 255),
+    default=DEFAULT_TTL,
+    show_default=True,
+    help="Multicast TTL.",
+)
 @iface_option()
 @click.option(
-    "--loss", type=float, default=0.0, show_default=True, help="Injected receive loss, [0, 1)."
+    "--loss",
+    type=FiniteFloat(0.0, 1.0, high_open=True),
+    default=0.0,
+    show_default=True,
+    help="Injected receive loss, [0, 1).",
 )
 @click.option("--no-supervise", is_flag=True, help="Do not start the supervision page.")
 @page_options("--supervise-host", "--supervise-port", DEFAULT_PAGE_PORT)
@@ -47,11 +70,18 @@ if TYPE_CHECKING:
     "--out", "out_dir", type=click.Path(file_okay=False), default="fleet-out", show_default=True
 )
 @click.option(
-    "--mavlink", metavar="ENDPOINT", help="Also send MAVLink 2, e.g. udpout:127.0.0.1:14550."
+    "--mavlink",
+    metavar="ENDPOINT",
+    callback=check_mavlink_endpoint,
+    help="Also send MAVLink 2, e.g. udpout:127.0.0.1:14550.",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the GPS noise.")
 @click.option(
-    "--rate", type=float, default=5.0, show_default=True, help="Packets per simulated second."
+    "--rate",
+    type=FiniteFloat(0.0, 100.0, low_open=True),
+    default=5.0,
+    show_default=True,
+    help="Packets per simulated second.",
 )
 @click.option(
     "--robots",
@@ -61,7 +91,7 @@ if TYPE_CHECKING:
 @fleet_id_option("The run's id in every packet (default: the plan's name + random).")
 @click.option(
     "--start-at",
-    type=float,
+    type=FiniteFloat(0.0, 1e11),
     metavar="UNIX_TIME",
     help="Wall-clock start of the mission, e.g. $(( $(date +%s) + 30 )) (default: when ready).",
 )
@@ -95,12 +125,10 @@ def fleet(
     from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.sim.mission_state import ExitStatus
 
-    if speed <= 0.0:
-        raise click.BadParameter("must be > 0", param_hint="--speed")
-    if not 0.0 <= loss < 1.0:
-        raise click.BadParameter("must be in [0, 1)", param_hint="--loss")
-    if rate <= 0.0:
-        raise click.BadParameter("must be > 0", param_hint="--rate")
+    if start_at is not None and not -3600.0 <= start_at - time.time() <= 86400.0:
+        raise click.BadParameter(
+            "must be a Unix time within an hour before and a day after now", param_hint="--start-at"
+        )
     plan, _ = MissionPlan.load_flyable(plan_path, "flown")
     problem = multicast_problem(group, port, ttl=ttl, iface=iface)
     if problem is not None:

@@ -37,14 +37,20 @@ Identifier = Annotated[
     ),
 ]
 Cell = tuple[Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)]]
-Point = tuple[float, float]
+#: Bounds of what a mission may say, so that no geometry or cost overflows downstream: a map of
+#: at most 4096 cells of at most 1 km is under 4.1e6 m across.
+MAX_EXTENT_M = 1e7
+Metres = Annotated[float, Field(ge=-MAX_EXTENT_M, le=MAX_EXTENT_M)]
+Point = tuple[Metres, Metres]
 Units = Literal["m", "cells"]
 
 _HEX_COLOUR = re.compile(r"^#[0-9A-Fa-f]{6}$")
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # Every number of a mission is finite: NaN or infinity anywhere (a radius, an altitude, a
+    # cost factor) is refused at load with the item named, not found later in an export.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class GeoReferenceSpec(_Strict):
@@ -52,9 +58,14 @@ class GeoReferenceSpec(_Strict):
 
     latitude: float = Field(ge=-90, le=90, description="WGS-84 latitude of the grid origin, deg.")
     longitude: float = Field(ge=-180, le=180, description="WGS-84 longitude of the origin, deg.")
-    altitude: float = Field(0.0, description="Ellipsoidal altitude of the origin, m.")
+    altitude: float = Field(
+        0.0, ge=-1000, le=10000, description="Ellipsoidal altitude of the origin, m."
+    )
     flight_altitude: float = Field(
-        30.0, gt=0, description="Flight level above the origin altitude, m (the paper's 2D map)."
+        30.0,
+        gt=0,
+        le=10000,
+        description="Flight level above the origin altitude, m (the paper's 2D map).",
     )
 
 
@@ -74,7 +85,7 @@ class MapSpec(_Strict):
     size: (
         tuple[Annotated[int, Field(ge=1, le=4096)], Annotated[int, Field(ge=1, le=4096)]] | None
     ) = Field(None, description="[Nx, Ny] cells. Optional when 'rows' or 'image' gives it.")
-    cell_size: float = Field(gt=0, description="Side of a square cell, m.")
+    cell_size: float = Field(gt=0, le=1000, description="Side of a square cell, m.")
     connectivity: Literal[4, 8] = Field(
         4, description="4: moves to edge neighbours; 8: diagonals too (never cutting a corner)."
     )
@@ -98,7 +109,7 @@ class CircleObstacle(_Strict):
     its centre at (i, j)."""
 
     circle: Point = Field(description="Centre [x, y].")
-    radius: float = Field(gt=0)
+    radius: float = Field(gt=0, le=MAX_EXTENT_M)
     units: Units = "m"
 
 
@@ -165,7 +176,9 @@ class SiteSpec(_Strict):
     id: Identifier
     cell: Cell
     depot: bool = Field(False, description="True for the one depot a_1 (no measurement there).")
-    radius: float = Field(5.0, gt=0, description="Inspection radius around the site centre, m.")
+    radius: float = Field(
+        5.0, gt=0, le=1000, description="Inspection radius around the site centre, m."
+    )
     measurements: list[Identifier] = Field(default_factory=list)
     contour: list[Point] | None = Field(
         None,
@@ -179,10 +192,15 @@ class RobotSpec(_Strict):
 
     id: Identifier
     sensors: list[Identifier] = Field(min_length=1)
-    budget: float | None = Field(None, gt=0, description="B_k in cost units; null: no limit.")
-    speed: float = Field(5.0, gt=0, description="Cruise ground speed, m/s.")
+    budget: float | None = Field(
+        None, gt=0, le=1e12, description="B_k in cost units; null: no limit."
+    )
+    speed: float = Field(5.0, gt=0, le=100, description="Cruise ground speed, m/s.")
     cost_factor: float = Field(
-        1.0, gt=0, description="Multiplies the elementary cost c~(j, j', k) of every move."
+        1.0,
+        gt=0,
+        le=1e6,
+        description="Multiplies the elementary cost c~(j, j', k) of every move.",
     )
     no_fly: list[Cell] = Field(default_factory=list, description="Cells this robot may not enter.")
 
