@@ -13,8 +13,10 @@ backslash or a NUL is refused outright (400). It binds 127.0.0.1 unless told oth
 from __future__ import annotations
 
 import importlib.resources
+import ipaddress
 import json
 import logging
+import sys
 import threading
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -28,6 +30,10 @@ logger = logging.getLogger(__name__)
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 CONTENT_SECURITY_POLICY = "default-src 'self'"
+MAX_CONNECTIONS = 64
+"""Connections served at once; more are closed at once (each holds a thread)."""
+REQUEST_TIMEOUT_S = 10.0
+"""A connection that sends no complete request in this time is closed."""
 
 #: The page's assets shipped in the package, by the name they are served under.
 ASSETS = {
@@ -66,13 +72,39 @@ def page_routes(documents: Mapping[str, Any]) -> dict[str, Resource]:
     return routes
 
 
+def host_allowed(header: str | None, bound_host: str) -> bool:
+    """Return whether a request's Host header may be answered: an IP literal, ``localhost``
+    or the name the server was bound to, with any port.
+
+    DNS rebinding points an attacker's domain name at 127.0.0.1, so a page of that domain could
+    read the mission; it always sends its own name, which is refused here.
+    """
+    if header is None:
+        return True  # HTTP/1.0 sends none, and a rebinding browser always does
+    host = header.strip().lower()
+    if host.startswith("["):  # [IPv6]:port
+        host = host[1 : host.find("]")] if "]" in host else host
+    elif host.count(":") == 1:
+        host = host.rsplit(":", 1)[0]
+    if host in ("localhost", bound_host.lower()):
+        return True
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        return False
+    return True
+
+
 def _handler(
     routes: Mapping[str, Resource | Dynamic],
     streams: Mapping[str, Stream],
     stop: threading.Event,
+    bound_host: str,
+    timeout_s: float,
 ) -> type[BaseHTTPRequestHandler]:
     class Handler(BaseHTTPRequestHandler):
         server_version = "uavmrta-supervise"
+        timeout = timeout_s
 
         def do_GET(self) -> None:
             self._respond(head_only=False)
@@ -81,7 +113,14 @@ def _handler(
             self._respond(head_only=True)
 
         def _respond(self, head_only: bool) -> None:
-            path = unquote(urlsplit(self.path).path, errors="strict")
+            if not host_allowed(self.headers.get("Host"), bound_host):
+                self.send_error(HTTPStatus.MISDIRECTED_REQUEST, "unknown Host")
+                return
+            try:
+                path = unquote(urlsplit(self.path).path, errors="strict")
+            except UnicodeDecodeError:
+                self.send_error(HTTPStatus.BAD_REQUEST, "path is not UTF-8")
+                return
             if any(bad in path for bad in ("\\", "\x00")) or ".." in path.split("/"):
                 self.send_error(HTTPStatus.BAD_REQUEST, "path outside what is served")
                 return
@@ -133,6 +172,42 @@ def _handler(
     return Handler
 
 
+class _BoundedServer(ThreadingHTTPServer):
+    """A threading server that serves at most ``max_connections`` at once (a connection past
+    that is closed without a thread) and queues more for ``accept`` than the default 5."""
+
+    daemon_threads = True
+    request_queue_size = 128
+
+    def __init__(
+        self, address: tuple[str, int], handler: type[BaseHTTPRequestHandler], max_connections: int
+    ) -> None:
+        self._slots = threading.BoundedSemaphore(max_connections)
+        super().__init__(address, handler)
+
+    def process_request(self, request: Any, client_address: Any) -> None:
+        if not self._slots.acquire(blocking=False):
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self._slots.release()
+            raise
+
+    def process_request_thread(self, request: Any, client_address: Any) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        # One line, not socketserver's traceback on stderr: a client that vanished is not the
+        # server's fault, and a bug still shows (with its traceback at debug level).
+        logger.warning("request from %s failed: %s", client_address, sys.exc_info()[1])
+        logger.debug("the failure", exc_info=True)
+
+
 class SupervisionServer:
     """The server of one page; ``start`` serves in a thread, ``serve_forever`` in this one."""
 
@@ -144,6 +219,8 @@ class SupervisionServer:
         *,
         dynamic: Mapping[str, Dynamic] | None = None,
         streams: Mapping[str, Stream] | None = None,
+        max_connections: int = MAX_CONNECTIONS,
+        timeout_s: float = REQUEST_TIMEOUT_S,
     ) -> None:
         """Bind ``host:port`` with the routes of ``documents`` (fixed JSON), ``dynamic`` (JSON
         computed per request) and ``streams`` (server-sent events), each at ``/api/<name>``."""
@@ -152,8 +229,8 @@ class SupervisionServer:
             routes[f"/api/{name}"] = make
         paths = {f"/api/{name}": events for name, events in (streams or {}).items()}
         self._stop = threading.Event()
-        self.httpd = ThreadingHTTPServer((host, port), _handler(routes, paths, self._stop))
-        self.httpd.daemon_threads = True
+        handler = _handler(routes, paths, self._stop, host, timeout_s)
+        self.httpd = _BoundedServer((host, port), handler, max_connections)
         self._thread: threading.Thread | None = None
 
     @property
