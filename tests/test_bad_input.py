@@ -125,6 +125,23 @@ MISSION_CASES: dict[str, tuple[str | bytes, tuple[str, ...]]] = {
         _edit("    budget: 100", "    budget: 100\n    budget: 50"),
         ("mission.yaml:28", "duplicate key 'budget'", "line 27"),
     ),
+    # What a YAML parser can be fed: every one a message, none a traceback.
+    "nul-character": ("name: t\x00\n", ("mission.yaml", "unacceptable character #x0000")),
+    "control-character": ('name: "\x07bell"\n', ("mission.yaml", "unacceptable character")),
+    "complex-key": ("? [a, b]\n: 1\n", ("mission.yaml", "a mapping key must be a plain value")),
+    "deep-yaml": ("a: " + "[" * 3000 + "]" * 3000 + "\n", ("mission.yaml", "nested too deeply")),
+    "deep-json": ('{"a": ' + "[" * 3000 + "]" * 3000 + "}", ("mission.yaml", "nested too deeply")),
+    "5000-digit-integer": ("version: " + "9" * 5000 + "\n", ("mission.yaml", "4300 digits")),
+    "recursive-alias": (_edit("obstacles: []", "obstacles: &r [*r]"), ("recursive alias",)),
+    "alias-bomb": (
+        "a: &a [x, x, x, x, x, x, x, x, x, x]\n"
+        + "".join(
+            f"{c}: &{c} [{', '.join(['*' + p] * 10)}]\n"
+            for p, c in zip("abcdef", "bcdefg", strict=True)
+        )
+        + "name: t\n",
+        ("once aliases are expanded",),
+    ),
     # Every number finite and in its documented range, named with its line.
     "nan-altitude": (
         _edit("    longitude: 0.1", "    longitude: 0.1\n    altitude: .nan"),

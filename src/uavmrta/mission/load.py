@@ -110,10 +110,18 @@ def mission_from_document(document: Any, *, source: str = "<plan>") -> Mission:
     return build_mission(spec, source=source)
 
 
+def _reason(exc: yaml.YAMLError) -> str:
+    """Return a YAML error's reason in one line (the reader's messages span several)."""
+    return " ".join(str(exc).split())
+
+
 def _parse_yaml(text: str, source: str) -> tuple[Any, yaml.Node | None]:
     if not text.strip():
         raise MissionError("the file is empty", location=source)
-    loader = _LineLoader(text)
+    try:
+        loader = _LineLoader(text)  # its reader refuses NUL and control characters at once
+    except yaml.YAMLError as exc:
+        raise MissionError(f"malformed YAML/JSON: {_reason(exc)}", location=source) from None
     try:  # one parse: the composed node tree keeps the lines, the data is built from it
         root = loader.get_single_node()
         data = loader.construct_document(root) if root is not None else None
@@ -122,12 +130,53 @@ def _parse_yaml(text: str, source: str) -> tuple[Any, yaml.Node | None]:
         where = f"{source}:{mark.line + 1}" if mark else source
         raise MissionError(f"malformed YAML/JSON: {exc.problem or exc}", location=where) from None
     except yaml.YAMLError as exc:
-        raise MissionError(f"malformed YAML/JSON: {exc}", location=source) from None
+        raise MissionError(f"malformed YAML/JSON: {_reason(exc)}", location=source) from None
+    except RecursionError:
+        raise MissionError("malformed YAML/JSON: nested too deeply", location=source) from None
+    except TypeError:  # a complex key, ``? [a, b]``: unhashable as a mapping key
+        raise MissionError(
+            "malformed YAML/JSON: a mapping key must be a plain value", location=source
+        ) from None
+    except ValueError as exc:  # an integer of more digits than Python converts
+        reason = str(exc).split(";")[0]
+        raise MissionError(f"malformed YAML/JSON: {reason}", location=source) from None
     finally:
         loader.dispose()
     if not isinstance(data, dict):
         raise MissionError("a mission file must be a mapping of keys to values", location=source)
+    _check_shape(data, source)
     return data, root
+
+
+MAX_DEPTH = 64
+"""Nesting a mission never needs (a contour point is 4 deep): deeper is a recursive alias."""
+MAX_VALUES = 2_000_000
+"""Values after YAML aliases are expanded: a few aliases of aliases can stand for billions."""
+
+
+def _check_shape(data: Any, source: str) -> None:
+    """Refuse a document nested deeper than `MAX_DEPTH` (``&r [*r]`` is infinitely deep) or
+    holding more than `MAX_VALUES` values once its aliases are expanded, before the schema
+    walks it."""
+    stack = [(data, 0)]
+    seen = 0
+    while stack:
+        value, depth = stack.pop()
+        seen += 1
+        if depth > MAX_DEPTH:
+            raise MissionError(
+                f"malformed YAML/JSON: nested more than {MAX_DEPTH} deep (a recursive alias?)",
+                location=source,
+            )
+        if seen > MAX_VALUES:
+            raise MissionError(
+                f"malformed YAML/JSON: more than {MAX_VALUES:,} values once aliases are expanded",
+                location=source,
+            )
+        if isinstance(value, dict):
+            stack.extend((v, depth + 1) for v in value.values())
+        elif isinstance(value, list):
+            stack.extend((v, depth + 1) for v in value)
 
 
 class _LineIndex:
