@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from uavmrta.errors import MissionError
 from uavmrta.mission import load_mission, parse_mission
 from uavmrta.mission.load import iter_examples, mission_from_document
 from uavmrta.mission.schema import mission_json_schema
@@ -88,3 +89,31 @@ def test_the_published_json_schema_is_current():
 @pytest.mark.parametrize("key", ["map", "sites", "robots", "measurements"])
 def test_the_schema_requires_the_main_sections(key):
     assert key in mission_json_schema()["required"]
+
+
+def _png_header(width: int, height: int) -> bytes:
+    """Return a PNG that claims ``width`` x ``height`` grey pixels and holds none (a bomb's
+    header: whatever decodes it first allocates width * height bytes)."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IEND", b"")
+
+
+@pytest.mark.parametrize(("width", "height"), [(20000, 20000), (5000, 10)])
+def test_an_image_larger_than_a_map_is_refused_before_decoding(tmp_path, laugui, width, height):
+    (tmp_path / "big.png").write_bytes(_png_header(width, height))
+    text = Path(laugui.source).read_text()
+    rows_start, rows_end = text.index("  rows: |"), text.index("measurements:")
+    masked = text[:rows_start] + "  image: {path: big.png}\n" + text[rows_end:]
+    (tmp_path / "m.yaml").write_text(masked)
+    with pytest.raises(
+        MissionError, match=rf"is {width} x {height} pixels; a map has at most 4096"
+    ):
+        load_mission(tmp_path / "m.yaml")

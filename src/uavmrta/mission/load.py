@@ -30,6 +30,7 @@ from uavmrta.mission.model import (
     Site,
 )
 from uavmrta.mission.schema import (
+    MAX_MAP_CELLS,
     CellsObstacle,
     CircleObstacle,
     MapSpec,
@@ -414,11 +415,18 @@ def _image_mask(spec: MapSpec, base_dir: Path, fail: Any) -> NDArray[np.bool_]:
     assert spec.image is not None
     path = base_dir / spec.image.path
     try:
-        with Image.open(path) as image:
+        with Image.open(path) as image:  # reads the header only: the size comes first
+            width, height = image.size
+            if not (1 <= width <= MAX_MAP_CELLS and 1 <= height <= MAX_MAP_CELLS):
+                raise fail(
+                    f"image {str(path)!r} is {width} x {height} pixels; a map has at most "
+                    f"{MAX_MAP_CELLS} x {MAX_MAP_CELLS} cells, one per pixel",
+                    ["map", "image", "path"],
+                )
             grey = np.asarray(image.convert("L"), dtype=np.uint8)
     except FileNotFoundError:
         raise fail(f"image {str(path)!r} does not exist", ["map", "image", "path"]) from None
-    except (UnidentifiedImageError, OSError) as exc:
+    except (UnidentifiedImageError, OSError, Image.DecompressionBombError) as exc:
         raise fail(f"cannot read image {str(path)!r}: {exc}", ["map", "image", "path"]) from None
     dark = grey < spec.image.threshold
     mask = dark if spec.image.obstacle == "dark" else ~dark

@@ -37,6 +37,9 @@ Identifier = Annotated[
     ),
 ]
 Cell = tuple[Annotated[int, Field(ge=0)], Annotated[int, Field(ge=0)]]
+MAX_MAP_CELLS = 4096
+"""Cells along each side of a map at most (a 4096 x 4096 grid, one pixel per cell)."""
+
 #: Bounds of what a mission may say, so that no geometry or cost overflows downstream: a map of
 #: at most 4096 cells of at most 1 km is under 4.1e6 m across.
 MAX_EXTENT_M = 1e7
@@ -83,7 +86,11 @@ class MapSpec(_Strict):
     """The grid map: size, cell size, connectivity, and an optional base occupancy."""
 
     size: (
-        tuple[Annotated[int, Field(ge=1, le=4096)], Annotated[int, Field(ge=1, le=4096)]] | None
+        tuple[
+            Annotated[int, Field(ge=1, le=MAX_MAP_CELLS)],
+            Annotated[int, Field(ge=1, le=MAX_MAP_CELLS)],
+        ]
+        | None
     ) = Field(None, description="[Nx, Ny] cells. Optional when 'rows' or 'image' gives it.")
     cell_size: float = Field(gt=0, le=1000, description="Side of a square cell, m.")
     connectivity: Literal[4, 8] = Field(
