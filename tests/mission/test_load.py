@@ -106,14 +106,18 @@ def _png_header(width: int, height: int) -> bytes:
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IEND", b"")
 
 
-@pytest.mark.parametrize(("width", "height"), [(20000, 20000), (5000, 10)])
-def test_an_image_larger_than_a_map_is_refused_before_decoding(tmp_path, laugui, width, height):
+@pytest.mark.parametrize(
+    ("width", "height", "reason"),
+    [(20000, 20000, "decompression bomb"), (5000, 10, "a map has at most 4096 x 4096 cells")],
+)
+def test_an_image_larger_than_a_map_is_refused_before_decoding(
+    tmp_path, laugui, width, height, reason
+):
     (tmp_path / "big.png").write_bytes(_png_header(width, height))
     text = Path(laugui.source).read_text()
     rows_start, rows_end = text.index("  rows: |"), text.index("measurements:")
     masked = text[:rows_start] + "  image: {path: big.png}\n" + text[rows_end:]
     (tmp_path / "m.yaml").write_text(masked)
-    with pytest.raises(
-        MissionError, match=rf"is {width} x {height} pixels; a map has at most 4096"
-    ):
+    # Pillow's own bomb guard answers first at 20000 x 20000; the map's bound at 5000 x 10.
+    with pytest.raises(MissionError, match=rf"map\.image\.path: .*{reason}"):
         load_mission(tmp_path / "m.yaml")
