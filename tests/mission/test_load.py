@@ -121,3 +121,13 @@ def test_an_image_larger_than_a_map_is_refused_before_decoding(
     # Pillow's own bomb guard answers first at 20000 x 20000; the map's bound at 5000 x 10.
     with pytest.raises(MissionError, match=rf"map\.image\.path: .*{reason}"):
         load_mission(tmp_path / "m.yaml")
+
+
+def test_a_free_form_meta_is_kept_and_ignored_but_other_keys_are_errors(laugui):
+    text = Path(laugui.source).read_text()
+    meta = "meta: {generator: ring, args: {seed: 3, sizes: [1, 2.5, null]}}\n"
+    mission = parse_mission(text + meta, source="m.yaml")
+    assert mission.tasks == laugui.tasks
+    assert mission.to_document()["meta"]["args"]["seed"] == 3  # kept in the plan's copy
+    with pytest.raises(MissionError, match="metadata"):
+        parse_mission(text + meta.replace("meta:", "metadata:"), source="m.yaml")

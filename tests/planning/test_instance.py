@@ -362,3 +362,11 @@ def test_check_plan_against_instance(
         run_cli(monkeypatch, "check", "--instance", instance, bad)
     assert exc.value.code == 1
     assert "task (s2, b) goes to r1, which lacks its sensor" in capsys.readouterr().err
+
+
+def test_a_free_form_meta_is_kept_out_of_the_way_but_other_keys_are_errors() -> None:
+    meta = {"generator": "ring", "args": {"seed": 3, "sizes": [1, 2.5, None]}}
+    with_meta = parse_instance(json.dumps(edited(lambda d: d.__setitem__("meta", meta))))
+    assert with_meta.num_tasks == parse_instance(json.dumps(GOOD)).num_tasks
+    with pytest.raises(InstanceError, match="metadata"):
+        parse_instance(json.dumps(edited(lambda d: d.__setitem__("metadata", meta))))

@@ -11,7 +11,7 @@ from the south edge, both from 0. Metres are east and north of the south-west co
 from __future__ import annotations
 
 import re
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -224,6 +224,10 @@ class MissionSpec(_Strict):
     measurements: list[MeasurementSpec] = Field(min_length=1)
     sites: list[SiteSpec] = Field(min_length=2)
     robots: list[RobotSpec] = Field(min_length=1)
+    meta: dict[str, Any] | None = Field(
+        None,
+        description="Free-form: what made the file (a generator's arguments, say); kept, ignored.",
+    )
 
 
 def mission_json_schema() -> dict[str, object]:

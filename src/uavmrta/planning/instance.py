@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError
@@ -49,6 +49,8 @@ class InstanceSpec(_Strict):
     robots: list[InstanceRobot] = Field(min_length=1)
     tasks: list[InstanceTask] = Field(min_length=1)
     cost: list[list[list[Number]]] | None = None
+    # Free-form (a generator's arguments, say): kept and ignored; any JSON, so not strict.
+    meta: Annotated[dict[str, Any], Field(strict=False)] | None = None
 
 
 def load_instance(path: str | Path) -> ProblemData:
