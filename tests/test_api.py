@@ -63,3 +63,14 @@ def test_plan_refuses_an_unknown_setting() -> None:
     mission = uavmrta.load_mission(uavmrta.example_path("laugui"))
     with pytest.raises(ValueError, match="colonies"):
         uavmrta.plan(mission, solver="ga-paper", colonies=3)
+
+
+def test_a_verified_plan_carries_the_missions_budgets_not_the_files() -> None:
+    mission = uavmrta.load_mission(uavmrta.example_path("laugui"))
+    plan = uavmrta.plan(mission, objective="minmax", seed=0)
+    document = plan.to_document()
+    for robot in document["robots"]:
+        robot["budget"], robot["budget_used"] = 1.0, 99.0  # claims the checker ignores
+    read = uavmrta.MissionPlan.from_document(document).verified()
+    assert [r.budget for r in read.robots] == [r.budget for r in plan.robots]
+    assert [r.budget_used for r in read.robots] == [r.budget_used for r in plan.robots]

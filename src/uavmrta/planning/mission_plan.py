@@ -252,8 +252,16 @@ class MissionPlan:
                 "does not match its mission: " + "; ".join(verdict.violations), location=source
             )
         report = verdict.report
+        # Budgets are derived, not claimed: the mission's (it may be another than the one
+        # planned for, with other budgets), whatever the file said.
+        derived = {r.index: r for r in verdict.expected}
+        robots = tuple(
+            replace(r, budget=derived[r.index].budget, budget_used=derived[r.index].budget_used)
+            for r in self.robots
+        )
         return replace(
             self,
+            robots=robots,
             objective=verdict.problem.objective,
             objective_value=report.objective_value,
             total_cost=float(sum(report.route_costs)),
@@ -413,11 +421,6 @@ class MissionPlan:
     def flying_robots(self) -> tuple[RobotPlan, ...]:
         """Return the robots that leave the depot, in robot order."""
         return tuple(r for r in self.robots if r.flies)
-
-    @property
-    def num_tasks(self) -> int:
-        """Return the number of tasks of the problem."""
-        return len(self.solution.assignment)
 
     @property
     def interrupted(self) -> bool:

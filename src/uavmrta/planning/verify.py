@@ -17,17 +17,19 @@ from uavmrta.planning.mission_problem import problem_from_mission
 from uavmrta.planning.problem import ProblemData
 
 if TYPE_CHECKING:
-    from uavmrta.planning.mission_plan import MissionPlan
+    from uavmrta.planning.mission_plan import MissionPlan, RobotPlan
 
 
 @dataclass(frozen=True)
 class Verification:
     """What verifying a plan found: the problem it was checked against, the checker's report,
-    and every violation (the checker's and the cell paths')."""
+    every violation (the checker's, the entries' and the cell paths'), and the robot entries
+    the solution implies (empty when it names sites or robots the problem lacks)."""
 
     problem: ProblemData
     report: CheckReport
     violations: tuple[str, ...]
+    expected: tuple[RobotPlan, ...] = ()
 
 
 def verify_plan(
@@ -68,20 +70,22 @@ def verify_plan(
         and all(0 < i < problem.num_sites for route in solution.routes for i in route)
         and all(0 <= k < problem.num_robots for k in solution.assignment)
     )
+    if not derivable:
+        return Verification(problem, report, report.violations + path_violations)
+    from uavmrta.planning.mission_plan import robot_plans
+
+    expected = robot_plans(problem, solution, report.route_costs)
     claims = plan.robots or plan.total_cost is not None or plan.max_cost is not None
-    entries = _entry_violations(plan, problem, report) if derivable and claims else ()
-    return Verification(problem, report, report.violations + entries + path_violations)
+    entries = _entry_violations(plan, expected, report) if claims else ()
+    return Verification(problem, report, report.violations + entries + path_violations, expected)
 
 
 def _entry_violations(
-    plan: MissionPlan, problem: ProblemData, report: CheckReport
+    plan: MissionPlan, expected: tuple[RobotPlan, ...], report: CheckReport
 ) -> tuple[str, ...]:
-    """Return how the per-robot entries and totals differ from what the routes and the
-    assignment imply: the stops are what the simulator, the fleet and the exports fly."""
-    from uavmrta.planning.mission_plan import robot_plans
-
+    """Return how the per-robot entries and totals differ from ``expected``, what the routes
+    and the assignment imply: the stops are what the simulator, the fleet and the exports fly."""
     v: list[str] = []
-    expected = robot_plans(problem, plan.solution, report.route_costs)
     if len(plan.robots) != len(expected):
         v.append(f"the plan has {len(plan.robots)} robot entries for {len(expected)} robots")
     for k, (claimed, want) in enumerate(zip(plan.robots, expected, strict=False)):
