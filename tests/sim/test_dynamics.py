@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from uavmrta.mission.airframe import F450_CLASS, STANDARD_GRAVITY_M_S2
 from uavmrta.mission.geo import wrap_angle
-from uavmrta.sim.airframe import F450_CLASS, STANDARD_GRAVITY_M_S2
 from uavmrta.sim.dynamics import (
     AttitudeCommand,
     GpsNoiseParams,

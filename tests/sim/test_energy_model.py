@@ -1,7 +1,7 @@
 """Analytic checks of the energy model: each would catch a model of another aircraft.
 
 The expected values are computed here from first principles and the airframe's documented
-constants (not from `uavmrta.sim.power`), so a wrong disc area, a missing efficiency, a drag the
+constants (not from `uavmrta.costs.power`), so a wrong disc area, a missing efficiency, a drag the
 power model does not charge, or shaft power counted as battery energy, all fail.
 """
 
@@ -12,7 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from uavmrta.sim.airframe import (
+from uavmrta.costs.power import RotaryWingPower, hover_power_w, ideal_induced_power_w
+from uavmrta.mission.airframe import (
     F450_CLASS,
     SEA_LEVEL_AIR_DENSITY_KG_M3,
     STANDARD_GRAVITY_M_S2,
@@ -20,7 +21,6 @@ from uavmrta.sim.airframe import (
 from uavmrta.sim.battery import Battery
 from uavmrta.sim.control import CascadedController
 from uavmrta.sim.dynamics import AttitudeCommand, GpsNoiseParams, GustParams, MultirotorDynamics
-from uavmrta.sim.power import RotaryWingPower, hover_power_w, ideal_induced_power_w
 
 G = STANDARD_GRAVITY_M_S2
 RHO = SEA_LEVEL_AIR_DENSITY_KG_M3

@@ -8,14 +8,13 @@ import numpy as np
 import pytest
 import scipy.sparse.csgraph
 
+from uavmrta.costs.clearance import inspection_contour, segment_clearance_ok
 from uavmrta.costs.grid_graph import grid_graph
 from uavmrta.mission import Mission
 from uavmrta.mission.model import Grid
 from uavmrta.sim.route import (
     cell_centres,
     depot_pads,
-    inspection_contour,
-    segment_clearance_ok,
     shortcut_path,
 )
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from uavmrta.costs.clearance import segment_clearance_ok
 from uavmrta.errors import InputError
 from uavmrta.mission import Mission
 from uavmrta.planning.mission_plan import MissionPlan
@@ -19,7 +20,6 @@ from uavmrta.sim.dynamics import GpsNoiseParams
 from uavmrta.sim.flight_logs import FlightResult, TimeSeries, read_flight_logs, write_outputs
 from uavmrta.sim.mission_state import ExitStatus
 from uavmrta.sim.params import SimulationParams
-from uavmrta.sim.route import segment_clearance_ok
 from uavmrta.sim.simulator import FlightCore, plan_routes, simulate
 
 #: Least 3-D distance between two airborne UAVs the Laugui MinMax run holds, m: half the

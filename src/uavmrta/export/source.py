@@ -17,12 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
+from uavmrta.costs.clearance import inspection_contour
 from uavmrta.errors import PlanError
 from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic
 from uavmrta.mission.model import Mission
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.params import SimulationParams
-from uavmrta.sim.route import RobotRoute, inspection_contour, robot_routes
+from uavmrta.sim.route import RobotRoute, robot_routes
 
 #: MAVLink commands (common.xml, MAV_CMD) and frames (MAV_FRAME) the exports use.
 MAV_CMD_NAV_WAYPOINT = 16

@@ -16,6 +16,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from uavmrta.mission.airframe import DEFAULT_INSPECTION_SPEED_M_S, F450_CLASS, Airframe
+
 Objective = Literal["minsum", "minmax"]
 Cell = tuple[int, int]
 
@@ -104,7 +106,16 @@ class Site:
 
 @dataclass(frozen=True)
 class Robot:
-    """A robot r_k: sensors M_k, budget B_k (None: unlimited), and its elementary-cost factor."""
+    """A robot r_k: sensors M_k, budget B_k (None: unlimited), and its elementary-cost factor.
+
+    Attributes:
+        speed: cruise ground speed, m/s; inspection_speed: speed along a site's contour, m/s.
+        airframe: the vehicle's physical constants (mass, rotors, battery), which the planner's
+            flight costs and the simulator's dynamics and power share.
+        altitude: its flight level above the origin, m (None: the mission's flight_altitude).
+        energy_budget_wh: a budget given in energy (``energy_wh``, or ``battery_percent`` of the
+            pack's usable energy), Wh; None when the budget is in cost units or there is none.
+    """
 
     id: str
     sensors: tuple[str, ...]
@@ -112,6 +123,10 @@ class Robot:
     speed: float
     cost_factor: float
     no_fly: tuple[Cell, ...] = ()
+    airframe: Airframe = F450_CLASS
+    inspection_speed: float = DEFAULT_INSPECTION_SPEED_M_S
+    altitude: float | None = None
+    energy_budget_wh: float | None = None
 
 
 @dataclass(frozen=True)

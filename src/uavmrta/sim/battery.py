@@ -5,7 +5,7 @@ costs) and the supervision tool shows a percentage, so the battery holds a capac
 counts what is drawn from it. Power is never given back (descent does not recharge), so the
 energy used never decreases.
 
-The load (`uavmrta.sim.power`) is the electrical power P at the pack's terminals. The pack gives
+The load (`uavmrta.costs.power`) is the electrical power P at the pack's terminals. The pack gives
 up more: its open-circuit voltage V_oc drives the current I through its internal resistance R,
 P = V_oc I - R I^2, so I = (V_oc - sqrt(V_oc^2 - 4 R P)) / (2 R) and the energy drawn is
 V_oc I = P + R I^2 per second. V_oc is the nominal voltage: the capacity in Wh is the rated
@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from uavmrta.sim.airframe import LIPO_CELL_R0_OHM
+from uavmrta.mission.airframe import LIPO_CELL_R0_OHM
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from uavmrta.mission.airframe import DEFAULT_CLIMB_SPEED_M_S
 from uavmrta.sim.dynamics import AttitudeCommand
 
 FloatArray = NDArray[np.float64]
@@ -94,7 +95,7 @@ class PidTerms:
 class ControllerGains:
     """Gains and limits of the cascaded controller, SI units.
 
-    Defaults fly the `uavmrta.sim.airframe.F450_CLASS` airframe at a 5 m/s cruise with a 25 deg
+    Defaults fly the `uavmrta.mission.airframe.F450_CLASS` airframe at a 5 m/s cruise with a 25 deg
     tilt limit (they are checked by tests/sim/test_control.py). Effective loop gains: the outer
     loop's is kp * V-bar / D-bar = 1 1/s; the inner loop's is kp * Theta-bar / V-bar_err * g
     = 4.3 1/s, which with the airframe's 0.15 s attitude lag gives a damping ratio ~0.6; the
@@ -126,7 +127,7 @@ class ControllerGains:
     position_z: PidTerms = field(default_factory=lambda: PidTerms(1.0, 0.05, 0.0))
     max_speed_xy_m_s: float = 5.0
     saturation_distance_xy_m: float = 5.0
-    max_speed_z_m_s: float = 2.0
+    max_speed_z_m_s: float = DEFAULT_CLIMB_SPEED_M_S
     saturation_distance_z_m: float = 2.0
     velocity_xy: PidTerms = field(default_factory=lambda: PidTerms(1.0, 0.3, 0.02))
     velocity_z: PidTerms = field(default_factory=lambda: PidTerms(1.0, 0.5, 0.0))

@@ -25,8 +25,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from uavmrta.mission.airframe import F450_CLASS, STANDARD_GRAVITY_M_S2, Airframe
 from uavmrta.mission.geo import wrap_angle
-from uavmrta.sim.airframe import F450_CLASS, STANDARD_GRAVITY_M_S2, Airframe
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -28,12 +28,13 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from uavmrta.costs.clearance import segment_clearance_ok
+from uavmrta.costs.contour import FourierContour, signature_kernel
 from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic
 from uavmrta.mission.model import Mission
 from uavmrta.sim.flight_logs import InspectionEvent, LegRecord, round_time
 from uavmrta.sim.params import SimulationParams
-from uavmrta.sim.route import RobotRoute, segment_clearance_ok
-from uavmrta.sim.shapes import FourierContour, signature_kernel
+from uavmrta.sim.route import RobotRoute
 
 FloatArray = NDArray[np.float64]
 

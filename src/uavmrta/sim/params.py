@@ -9,11 +9,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from uavmrta.sim.airframe import F450_CLASS, Airframe
+from uavmrta.costs.clearance import DEFAULT_CONTOUR_CLEARANCE_M
+from uavmrta.mission.airframe import (
+    DEFAULT_DESCENT_SPEED_M_S,
+    DEFAULT_INSPECTION_SPEED_M_S,
+    F450_CLASS,
+    Airframe,
+)
 from uavmrta.sim.avoidance import DEFAULT_REPULSIVE_SPEED_M_S, DEFAULT_SAFETY_DISTANCE_M
 from uavmrta.sim.control import ControllerGains
 from uavmrta.sim.dynamics import GpsNoiseParams
-from uavmrta.sim.route import DEFAULT_CONTOUR_CLEARANCE_M
 
 
 @dataclass(frozen=True)
@@ -45,8 +50,8 @@ class SimulationParams:
     waypoint_acceptance_m: float = 3.0
     arrival_tolerance_m: float = 1.0
     altitude_tolerance_m: float = 1.0
-    inspection_speed_m_s: float = 2.0
-    descent_speed_m_s: float = 1.0
+    inspection_speed_m_s: float = DEFAULT_INSPECTION_SPEED_M_S
+    descent_speed_m_s: float = DEFAULT_DESCENT_SPEED_M_S
     safety_distance_m: float = DEFAULT_SAFETY_DISTANCE_M
     repulsive_speed_m_s: float = DEFAULT_REPULSIVE_SPEED_M_S
     clearance_m: float | None = None

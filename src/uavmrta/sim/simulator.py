@@ -4,7 +4,7 @@ A `MissionPlan` (its mission embedded) gives each robot's route (`uavmrta.sim.ro
 `FlightCore` steps all UAVs as numpy arrays through the existing components: the cascaded
 controller (`sim.control`), the multirotor dynamics with wind and GPS (`sim.dynamics`), the
 repulsive field (`sim.avoidance`, fed the GPS-measured positions, as on the real vehicles), the
-propulsion power (`sim.power`) and the battery (`sim.battery`). A small state machine per UAV
+propulsion power (`costs.power`) and the battery (`sim.battery`). A small state machine per UAV
 (`sim.mission_state`) chooses the target point: take-off above its pad, transit along the
 smoothed waypoints, inspection of each stop (reach the site's Fourier contour, follow it one
 full turn facing the centre, record its tasks), return, landing; the site holds
@@ -29,10 +29,13 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from uavmrta.costs.clearance import inspection_contour
+from uavmrta.costs.contour import FourierContour
+from uavmrta.costs.power import RotaryWingPower
+from uavmrta.mission.airframe import STANDARD_GRAVITY_M_S2
 from uavmrta.mission.geo import GeoOrigin
 from uavmrta.mission.model import Mission
 from uavmrta.planning.mission_plan import MissionPlan
-from uavmrta.sim.airframe import STANDARD_GRAVITY_M_S2
 from uavmrta.sim.avoidance import clip_push_to_free, repulsive_velocity
 from uavmrta.sim.battery import Battery, VoltageMonitor
 from uavmrta.sim.control import CascadedController, ControllerGains
@@ -46,14 +49,11 @@ from uavmrta.sim.flight_logs import (
 )
 from uavmrta.sim.mission_state import ExitStatus, MissionState, Phase
 from uavmrta.sim.params import SimulationParams
-from uavmrta.sim.power import RotaryWingPower
 from uavmrta.sim.route import (
     DEFAULT_CLEARANCE_FRACTION,
     RobotRoute,
-    inspection_contour,
     robot_routes,
 )
-from uavmrta.sim.shapes import FourierContour
 from uavmrta.sim.site_holds import update_holds, yield_sites
 
 FloatArray = NDArray[np.float64]

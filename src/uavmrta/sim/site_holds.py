@@ -19,8 +19,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from uavmrta.costs.contour import FourierContour
 from uavmrta.sim.mission_state import MissionState, Phase
-from uavmrta.sim.shapes import FourierContour
 
 FloatArray = NDArray[np.float64]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uavmrta.sim.shapes import FourierContour
+from uavmrta.costs.contour import FourierContour
 
 BETA = np.linspace(0.0, 2.0 * np.pi, 720, endpoint=False)
 
@@ -80,7 +80,7 @@ def test_degenerate_polygons_are_rejected() -> None:
 
 
 def test_compiled_signature_matches_radius_at() -> None:
-    from uavmrta.sim.shapes import signature_kernel
+    from uavmrta.costs.contour import signature_kernel
 
     square = FourierContour.from_polygon([[-4.0, -4.0], [4.0, -4.0], [4.0, 4.0], [-4.0, 4.0]])
     padded = np.concatenate([square.coefficients, np.zeros(5, dtype=complex)])

@@ -24,7 +24,7 @@ Where the terms come from:
 - profile: constant. Its forward-flight increase (Zeng's 3 V^2 / U_tip^2) is the rotor's
   in-plane drag, which the dynamics apply as linear rotor drag and the drag term charges.
 - drag: parasite power is drag times airspeed, the work done against the air, with the one
-  drag model of `uavmrta.sim.airframe`; in wind the airspeed, not the ground speed, counts.
+  drag model of `uavmrta.mission.airframe`; in wind the airspeed, not the ground speed, counts.
 - climb: W V_z while climbing (V_z > 0), the rate of potential energy. Descent recovers
   nothing (no regeneration). Momentum theory (J. G. Leishman, "Principles of Helicopter
   Aerodynamics", 2nd ed., Cambridge 2006, ch. 2) puts the steady-climb increment between
@@ -45,7 +45,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
-from uavmrta.sim.airframe import (
+from uavmrta.mission.airframe import (
     F450_CLASS,
     SEA_LEVEL_AIR_DENSITY_KG_M3,
     STANDARD_GRAVITY_M_S2,

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uavmrta.sim.airframe import F450_CLASS, STANDARD_GRAVITY_M_S2
-from uavmrta.sim.battery import Battery
-from uavmrta.sim.power import (
+from uavmrta.costs.power import (
     ZENG2019_TABLE1,
     RotaryWingPower,
     level_flight_power_w,
 )
+from uavmrta.mission.airframe import F450_CLASS, STANDARD_GRAVITY_M_S2
+from uavmrta.sim.battery import Battery
 
 G = STANDARD_GRAVITY_M_S2
 

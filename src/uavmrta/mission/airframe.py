@@ -4,7 +4,7 @@ The paper flies Squadrone Systems quadrotors whose physical constants are not pu
 simulator uses a documented stand-in of the same class (a DJI Flame Wheel F450-type frame with
 four 10-inch propellers and a 3S 5000 mAh battery) rather than invented numbers. The drag here is
 the one drag of the simulator: the dynamics apply it (`uavmrta.sim.dynamics`) and the power model
-charges drag times airspeed for it (`uavmrta.sim.power`), so the two cannot disagree.
+charges drag times airspeed for it (`uavmrta.costs.power`), so the two cannot disagree.
 """
 
 from __future__ import annotations
@@ -25,6 +25,18 @@ LIPO_CELL_R0_OHM = 0.005
 
 #: Nominal voltage of one LiPo cell, V (the 3.7 V every LiPo pack's rating is quoted at).
 LIPO_CELL_NOMINAL_V = 3.7
+
+#: Default speed along a site's contour while inspecting, m/s: slow enough for a gas sensor's
+#: response time at the 4.5 m contour clearance, and the speed the paper's flights inspect at.
+DEFAULT_INSPECTION_SPEED_M_S = 2.0
+
+#: Default climb rate of the take-off, m/s: the controller's V-bar_z (below PX4's
+#: MPC_Z_VEL_MAX_UP default of 3 m/s).
+DEFAULT_CLIMB_SPEED_M_S = 2.0
+
+#: Default landing descent rate, m/s (PX4's MPC_LAND_SPEED default is 0.7 m/s, ArduPilot's
+#: LAND_SPEED 0.5 m/s for the last metres; 1 m/s over the whole descent).
+DEFAULT_DESCENT_SPEED_M_S = 1.0
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,92 @@
+"""Clearance from blocked cells: the one test of whether a segment keeps away from the walls.
+
+The route's shortcuts (`uavmrta.sim.route`), the take-off pads, a UAV's re-planned leg and the
+inspection contour flown at each site all use `segment_clearance_ok`; the planner's service
+costs (`uavmrta.costs.flight`) price the same contour the simulator flies, so it lives here,
+below both.
+
+The clearance check is sound, not a sampling heuristic that might miss a corner: the segment is
+sampled at a step s <= cell_size / 16 and the axis-aligned square of half-width c + s / 2 around
+each sample must not overlap a blocked cell, so every point of the segment lies at an L-infinity
+(hence also Euclidean) distance of at least c from the blocked area. It is conservative by at
+most s / 2 (0.3 m on a 10 m grid).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from uavmrta.costs.contour import FourierContour
+from uavmrta.mission.model import Grid, Site
+
+
+def segment_clearance_ok(
+    grid: Grid, start: ArrayLike, end: ArrayLike, clearance_m: float = 0.0
+) -> bool:
+    """Return whether the segment keeps ``clearance_m`` metres from every blocked cell.
+
+    ``start`` and ``end`` are (east, north) in metres from the grid origin. Outside the grid
+    counts as blocked. With ``clearance_m = 0`` the segment may touch a blocked cell's boundary
+    but never enter its interior. Sound, and conservative by at most cell_size / 32.
+    """
+    a = np.asarray(start, dtype=float)[:2]
+    b = np.asarray(end, dtype=float)[:2]
+    cs = grid.cell_size
+    length = float(np.hypot(*(b - a)))
+    step_count = max(1, math.ceil(length / (cs / 16.0)))
+    step = length / step_count
+    half = clearance_m + step / 2.0
+    t = np.linspace(0.0, 1.0, step_count + 1)
+    pts = a[None, :] + t[:, None] * (b - a)[None, :]
+    # Cells a square [p - half, p + half]^2 overlaps in its interior; the tiny shrink lets a
+    # square that only touches a cell's edge pass (touching is not entering).
+    eps = 1e-9 * cs
+    lo = np.floor((pts - half + eps) / cs).astype(int)
+    hi = np.floor((pts + half - eps) / cs).astype(int)
+    if lo.min() < 0 or hi[:, 0].max() >= grid.nx or hi[:, 1].max() >= grid.ny:
+        return False
+    blocked = grid.blocked
+    span = int((hi - lo).max())
+    for dx in range(span + 1):
+        for dy in range(span + 1):
+            x = np.minimum(lo[:, 0] + dx, hi[:, 0])
+            y = np.minimum(lo[:, 1] + dy, hi[:, 1])
+            if blocked[y, x].any():
+                return False
+    return True
+
+
+#: Default least distance from an inspection contour to a blocked cell, m: the route's 4.5 m,
+#: for the same GPS bias (with 2 m a UAV inspecting the Laugui site a6 strayed into the wall).
+DEFAULT_CONTOUR_CLEARANCE_M = 4.5
+
+
+def inspection_contour(
+    grid: Grid, site: Site, clearance_m: float = DEFAULT_CONTOUR_CLEARANCE_M
+) -> tuple[FourierContour, float]:
+    """Return a site's contour to fly and the scale applied to fit it, (contour, scale <= 1).
+
+    The site's Fourier contour (`FourierContour.circle(site.radius)`, or ``from_polygon`` of its
+    ``contour``) around its cell centre; where it passes closer than ``clearance_m`` to a blocked
+    cell (a radius of half a cell touches the neighbouring cells), it is shrunk about its
+    reference point in steps of 5 % until it fits, down to 20 % of its size.
+    """
+    if site.contour:
+        contour = FourierContour.from_polygon(np.asarray(site.contour, dtype=float))
+    else:
+        contour = FourierContour.circle(site.radius)
+    centre = np.array(grid.centre_m(site.cell))
+    beta = np.linspace(0.0, 2.0 * math.pi, 180, endpoint=False)
+    ref = contour.reference_point(centre)
+    base = contour.point_at(beta, centre) - ref
+    for scale in np.arange(1.0, 0.19, -0.05):
+        points = ref + scale * base
+        if all(segment_clearance_ok(grid, q, q, clearance_m) for q in points):
+            break
+    scale = float(scale)
+    if scale < 1.0:
+        contour = FourierContour(contour.coefficients * scale, contour.centroid_offset_xy)
+    return contour, scale
