@@ -389,7 +389,17 @@ def plan_path(
 ) -> Path:
     """The optimal plan of BASE: r1 flies d -> s1 -> s2 -> d (6 + 4 + 6 = 16), r2 stays."""
     path = tmp_path / "tiny.plan.json"
-    run_cli(monkeypatch, "plan", mission_path, "--solver", "brute-force", "--out", path)
+    run_cli(
+        monkeypatch,
+        "plan",
+        mission_path,
+        "--solver",
+        "brute-force",
+        "--costs",
+        "transit",
+        "--out",
+        path,
+    )
     capsys.readouterr()
     document = json.loads(path.read_text())
     assert document["objective_value"] == 16
@@ -758,6 +768,7 @@ def test_plan_infeasible_within_budgets(
 ) -> None:
     out = tmp_path / "far.plan.json"
     args = ["--solver", solver, "--generations", "5", "--population", "10", "--out", out]
+    args += ["--costs", "transit"]  # budgets in the paper's units
     err = cli_fails(monkeypatch, capsys, "plan", write(tmp_path, FAR_APART), *args, code=3)
     text = err.strip()
     assert text.startswith("infeasible:") and "\n" not in text, err
@@ -768,7 +779,7 @@ def test_plan_infeasible_within_budgets(
 def test_brute_force_infeasible_within_budgets(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    args = ["--solver", "brute-force", "--out", tmp_path / "far.plan.json"]
+    args = ["--solver", "brute-force", "--costs", "transit", "--out", tmp_path / "far.plan.json"]
     err = cli_fails(monkeypatch, capsys, "plan", write(tmp_path, FAR_APART), *args, code=3)
     assert "exceeds robot r1's budget by 9" in err
 

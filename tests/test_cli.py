@@ -14,7 +14,7 @@ from uavmrta.planning.mission_plan import mission_digest
 
 def test_plan_the_example_then_check_it(monkeypatch, capsys, tmp_path):
     out_file = tmp_path / "p.json"
-    code, out, _ = run(monkeypatch, capsys, "plan", "--out", str(out_file))
+    code, out, _ = run(monkeypatch, capsys, "plan", "--costs", "transit", "--out", str(out_file))
     assert code == 0
     assert "r3" in out and "68" in out and str(out_file) in out.replace("\n", "")
     plan = json.loads(out_file.read_text())

@@ -13,7 +13,7 @@ from uavmrta.report.experiment import run_experiments
 @pytest.fixture(scope="session")
 def run_dir(tmp_path_factory, laugui) -> Path:
     out = tmp_path_factory.mktemp("run")
-    run_experiments(laugui, out, seed=0)
+    run_experiments(laugui, out, seed=0, cost_model="transit")
     return out
 
 

@@ -122,6 +122,19 @@ def plan_argument() -> Decorator:
     return click.argument("plan_path", metavar="PLAN", type=click.Path(dir_okay=False))
 
 
+def costs_option() -> Decorator:
+    """``--costs flight|transit``: what the planner prices (`uavmrta.costs.flight`)."""
+    return click.option(
+        "--costs",
+        "cost_model",
+        type=click.Choice(["flight", "transit"]),
+        default="flight",
+        show_default=True,
+        help="flight: transit plus take-off, landing and one contour turn per stop, in each "
+        "robot's cost unit; transit: the paper's model (the legs between sites only).",
+    )
+
+
 def out_folder_option(default: str, what: str) -> Decorator:
     """``--out DIR`` (default ``default``) and ``--overwrite``: where a command writes ``what``.
 

@@ -16,7 +16,7 @@ import click
 from rich.markup import escape
 from rich.table import Table
 
-from uavmrta.cli.common import ExitCode, err, mission_path, out, solver_progress
+from uavmrta.cli.common import ExitCode, costs_option, err, mission_path, out, solver_progress
 from uavmrta.errors import InfeasibleError, InputError
 
 if TYPE_CHECKING:
@@ -56,6 +56,7 @@ if TYPE_CHECKING:
     help="Plan file to write [NAME-OBJECTIVE.plan.json].",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the plan JSON instead of the summary.")
+@costs_option()
 def plan(
     mission: str | None,
     instance: str | None,
@@ -67,6 +68,7 @@ def plan(
     generations: int | None,
     out_path: str | None,
     as_json: bool,
+    cost_model: str,
 ) -> None:
     """Allocate every task of MISSION (default: the bundled Laugui example) and write the plan."""
     from uavmrta.mission import load_mission
@@ -95,11 +97,20 @@ def plan(
     costs = None
     if instance:
         problem = load_instance(instance)
+        if cost_model == "flight" and _given("cost_model"):
+            raise click.UsageError(
+                "--costs flight needs a mission (airframes, contours); an instance holds "
+                "transit costs only"
+            )
         if objective:
             problem = problem.with_objective(objective)  # type: ignore[arg-type]
     else:
         loaded = load_mission(mission_path(mission))
-        problem, costs = problem_from_mission(loaded, objective=objective)  # type: ignore[arg-type]
+        problem, costs = problem_from_mission(
+            loaded,
+            objective=objective,  # type: ignore[arg-type]
+            cost_model=cost_model,  # type: ignore[arg-type]
+        )
 
     # Refused before solving: a search of minutes should not end in an unwritable path.
     path = Path(out_path) if out_path else Path(_file_name(problem.name, problem.objective))
@@ -155,6 +166,12 @@ def plan(
         sys.exit(ExitCode.INTERRUPTED)
 
 
+def _given(name: str) -> bool:
+    """Whether the option ``name`` was given on the command line (not its default)."""
+    source = click.get_current_context().get_parameter_source(name)
+    return source is click.core.ParameterSource.COMMANDLINE
+
+
 def _file_name(name: str, objective: str) -> str:
     """Return the default plan file name, ``NAME-OBJECTIVE.plan.json``, from a mission name
     made safe for a file name (a name such as ``../x`` must not write outside the folder)."""
@@ -165,23 +182,40 @@ def _file_name(name: str, objective: str) -> str:
 def print_plan(plan: MissionPlan) -> None:
     """Print a plan's table of robots (tasks, sites in order, cost, budget used) and its
     objective."""
-    table = Table(title=f"{plan.name} - {plan.objective}", title_justify="left")
-    for column in ("robot", "tasks", "sites in order", "cost", "budget used"):
+    flight = plan.cost_model == "flight"
+    table = Table(
+        title=f"{plan.name} - {plan.objective}, {plan.cost_model} costs", title_justify="left"
+    )
+    columns = ["robot", "tasks", "sites in order", "cost"]
+    columns += ["of it service"] if flight else []
+    columns += ["budget used"]
+    for column in columns:
         table.add_column(
-            column, justify="right" if column in ("tasks", "cost", "budget used") else "left"
+            column, justify="left" if column in ("robot", "sites in order") else "right"
         )
     for robot in plan.robots:
         used = robot.budget_used
-        table.add_row(
+        row = [
             robot.id,
             str(robot.num_tasks),
             " -> ".join(robot.sites) or "(stays at the depot)",
-            f"{robot.route_cost:g}",
-            "-" if used is None else f"{100 * used:.0f}%",
-        )
+            f"{robot.route_cost:.6g}",
+        ]
+        row += [f"{robot.service_cost:.4g}"] if flight else []
+        row += ["-" if used is None else f"{100 * used:.0f}%"]
+        table.add_row(*row)
     out.print(table)
     out.print(
-        f"objective {plan.objective} = [bold]{plan.objective_value:g}[/bold] "
-        f"(total {plan.total_cost:g}, longest {plan.max_cost:g}); "
+        f"objective {plan.objective} = [bold]{plan.objective_value:.6g}[/bold] "
+        f"(total {plan.total_cost:.6g}, longest {plan.max_cost:.6g}); "
         f"{plan.solver.name}, seed {plan.seed}, {plan.solver.run_time_s:.2f} s"
     )
+    if flight:
+        out.print(
+            "service: take-off, landing and one contour turn per stop, as the transit that "
+            + (
+                "uses the same energy (MinSum)"
+                if plan.objective == "minsum"
+                else "takes the same time (MinMax)"
+            )
+        )

@@ -10,7 +10,14 @@ from rich import box
 from rich.markup import escape
 from rich.table import Table
 
-from uavmrta.cli.common import err, mission_path, out, out_folder_option, output_folder
+from uavmrta.cli.common import (
+    costs_option,
+    err,
+    mission_path,
+    out,
+    out_folder_option,
+    output_folder,
+)
 
 
 @click.command()
@@ -19,7 +26,8 @@ from uavmrta.cli.common import err, mission_path, out, out_folder_option, output
 @click.option(
     "--seed", type=int, default=0, show_default=True, help="Seed of the planner and the flights."
 )
-def run(mission: str | None, out_dir: str, overwrite: bool, seed: int) -> None:
+@costs_option()
+def run(mission: str | None, out_dir: str, overwrite: bool, seed: int, cost_model: str) -> None:
     """Plan MISSION (default: the bundled example) with MinSum and MinMax, fly both plans, and
     report whether planned cost predicts energy (MinSum) and flight time (MinMax)."""
     from uavmrta.mission import load_mission
@@ -30,7 +38,11 @@ def run(mission: str | None, out_dir: str, overwrite: bool, seed: int) -> None:
     output_folder(out_dir, RUN_OUTPUT, overwrite)
     with err.status("starting...") as status:
         summary = run_experiments(
-            loaded, out_dir, seed=seed, stage=lambda name: status.update(f"{name}...")
+            loaded,
+            out_dir,
+            seed=seed,
+            stage=lambda name: status.update(f"{name}..."),
+            cost_model=cost_model,  # type: ignore[arg-type]
         )
     out.print(
         "mission: the whole mission, take-off to landing; transit: the legs between sites, all "
@@ -54,6 +66,8 @@ def run(mission: str | None, out_dir: str, overwrite: bool, seed: int) -> None:
         f"minimum separation {metres(summary['min_separation_m'])}"
     )
     out.print(escape(bottleneck_sentence(summary["experiments"]["minmax"]["bottleneck"])))
+    for line in cost_model_lines(summary):
+        out.print(escape(line))
     for text, ok in summary["checks"].items():
         out.print(f"  {'[green]ok[/green]' if ok else '[red]no[/red]'}  {escape(text)}")
     out.print(f"report: [bold]{escape(str(Path(out_dir) / 'report.html'))}[/bold]")
@@ -95,3 +109,23 @@ def _experiment_table(title: str, numbers: dict[str, Any], quantity: str) -> Tab
             f"{entry['fits']['whole_mission'][key]['r']:.4f}",
         )
     return table
+
+
+def cost_model_lines(summary: dict[str, Any]) -> list[str]:
+    """Return what each cost model decides for both objectives, flown one first: the robots
+    and the objective, and what the other changes."""
+    models = summary["cost_models"]
+    flown = summary["cost_model"]
+    lines = []
+    for model in (flown, *(m for m in models if m != flown)):
+        parts = []
+        for objective, name in (("minsum", "MinSum"), ("minmax", "MinMax")):
+            outline = models[model][objective]
+            parts.append(
+                f"{name} on {'+'.join(outline['robots'])} "
+                f"(objective {outline['objective_value']:.4g}, longest "
+                f"{'+'.join(outline['longest_robots'])})"
+            )
+        label = "flown" if model == flown else "planned only"
+        lines.append(f"{model} costs ({label}): " + "; ".join(parts))
+    return lines

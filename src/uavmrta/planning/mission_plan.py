@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, NoReturn, cast
 
 from uavmrta.costs import SiteCosts
+from uavmrta.costs.flight import COST_MODELS, CostModel
 from uavmrta.errors import MissionError, PlanError
 from uavmrta.files import replace_non_finite, write_text_atomic
 from uavmrta.mission.load import mission_from_document
@@ -83,6 +84,8 @@ class RobotPlan:
         legs: depot -> first stop -> ... -> depot (empty when it stays at the depot).
         route_cost: the tour's cost; budget: B_k (None: no budget); budget_used: route_cost /
             B_k (None: no budget).
+        service_cost: the part of route_cost that is take-off, landing and inspection stops
+            (0 under the paper's transit-only costs); the legs' costs are the rest.
     """
 
     id: str
@@ -93,6 +96,7 @@ class RobotPlan:
     route_cost: float
     budget: float | None
     budget_used: float | None
+    service_cost: float = 0.0
 
     @property
     def flies(self) -> bool:
@@ -140,6 +144,10 @@ class MissionPlan:
         mission: the mission planned (None for a precomputed-cost instance plan).
         mission_source, mission_sha256: the file it was planned from and its SHA-256.
         instance: the instance file of an instance plan.
+        cost_model: "flight" when take-off, landing and inspections are priced, "transit" for
+            the paper's model (`uavmrta.costs.flight`).
+        predicted: per robot the calm-air flight time and energy the flight model predicts, and
+            the fleet's makespan, as `uavmrta.sim.predict` writes them (None: not predicted).
         checked: whether the independent checker passed this plan (against its mission, or
             the instance it was planned or checked against).
     """
@@ -159,6 +167,8 @@ class MissionPlan:
     mission_source: str | None = None
     mission_sha256: str | None = None
     instance: str | None = None
+    cost_model: CostModel = "transit"
+    predicted: Mapping[str, Any] | None = None
     checked: bool = False
 
     @classmethod
@@ -209,6 +219,7 @@ class MissionPlan:
             mission_source=mission.source if mission is not None else None,
             mission_sha256=mission.sha256 if mission is not None else None,
             instance=instance,
+            cost_model=problem.cost_model,
             checked=True,
         )
 
@@ -291,6 +302,7 @@ class MissionPlan:
             "version": VERSION,
             "name": self.name,
             "objective": self.objective,
+            **({"costs": self.cost_model} if self.cost_model != "transit" else {}),
             "objective_value": self.objective_value,
             "total_cost": self.total_cost,
             "max_cost": self.max_cost,
@@ -315,6 +327,8 @@ class MissionPlan:
             document["mission_digest"] = mission_digest(document["mission"])
         if self.instance is not None:
             document["instance"] = self.instance
+        if self.predicted is not None:
+            document["predicted"] = _as_json(dict(self.predicted))
         return document
 
     def __eq__(self, other: object) -> bool:
@@ -368,6 +382,10 @@ class MissionPlan:
             read.fail("objective", f"must be one of {', '.join(OBJECTIVES)}")
         solution = Plan.of(cast(list[list[int]], routes), cast(list[int], assignment))
         claimed = document.get("objective_value")
+        cost_model = document.get("costs", "transit")
+        if cost_model not in COST_MODELS:
+            read.fail("costs", f"must be one of {', '.join(COST_MODELS)}")
+        predicted = document.get("predicted")
         return cls(
             name=read.string("name", document.get("name", "plan")),
             objective=cast(Objective | None, objective),
@@ -389,6 +407,8 @@ class MissionPlan:
             mission_source=read.optional_string("mission_source", document.get("mission_source")),
             mission_sha256=read.optional_string("mission_sha256", document.get("mission_sha256")),
             instance=read.optional_string("instance", document.get("instance")),
+            cost_model=cast(CostModel, cost_model),
+            predicted=None if predicted is None else read.prediction("predicted", predicted),
             checked=False,
         )
 
@@ -459,8 +479,12 @@ def robot_plans(
             )
         visits = [0, *route, 0] if route else []
         legs = tuple(
-            Leg(a, b, float(problem.cost[k, a, b]), path(k, a, b) if path is not None else ())
+            Leg(a, b, float(problem.transit[k, a, b]), path(k, a, b) if path is not None else ())
             for a, b in itertools.pairwise(visits)
+        )
+        # One service per stop (a same-site pair of tasks is one stop) and the take-off.
+        service = (
+            float(problem.service[k, 0] + problem.service[k, list(route)].sum()) if route else 0.0
         )
         budget = float(problem.budget[k])
         finite = math.isfinite(budget)
@@ -474,6 +498,7 @@ def robot_plans(
                 route_cost=float(route_costs[k]),
                 budget=budget if finite else None,
                 budget_used=float(route_costs[k]) / budget if finite else None,
+                service_cost=service,
             )
         )
     return tuple(robots)
@@ -501,6 +526,7 @@ def _robot_document(robot: RobotPlan, *, cells: bool) -> dict[str, Any]:
         ],
         "legs": legs,
         "route_cost": robot.route_cost,
+        **({"service_cost": robot.service_cost} if robot.service_cost else {}),
         "budget": robot.budget,
         "budget_used": robot.budget_used,
     }
@@ -655,6 +681,7 @@ class _Reader:
         if not isinstance(stops_doc, list):
             self.fail(f"{item}.stops", "must be a list of stops")
         legs = tuple(self.leg(f"{item}.legs[{n}]", leg) for n, leg in enumerate(legs_doc))
+        service = self.number(f"{item}.service_cost", entry.get("service_cost", 0.0))
         return RobotPlan(
             id=self.string(f"{item}.id", entry.get("id", f"r{index}")),
             index=index,
@@ -662,11 +689,35 @@ class _Reader:
             stops=tuple(self.stop(f"{item}.stops[{n}]", s) for n, s in enumerate(stops_doc)),
             legs=legs,
             route_cost=self.number(
-                f"{item}.route_cost", entry.get("route_cost", sum(leg.cost for leg in legs))
+                f"{item}.route_cost",
+                entry.get("route_cost", sum(leg.cost for leg in legs) + service),
             ),
             budget=self.optional_number(f"{item}.budget", entry.get("budget")),
             budget_used=self.optional_number(f"{item}.budget_used", entry.get("budget_used")),
+            service_cost=service,
         )
+
+    def prediction(self, item: str, value: object) -> Mapping[str, Any]:
+        """Return a plan's ``predicted`` block: per robot id its time_s and energy_wh, and the
+        makespan_s, every number finite and >= 0."""
+        entry = self.mapping(item, value)
+        robots = self.mapping(f"{item}.robots", entry.get("robots", {}))
+        checked: dict[str, Any] = {"robots": {}}
+        for robot, numbers in robots.items():
+            where = f"{item}.robots.{robot}"
+            numbers = self.mapping(where, numbers)
+            checked["robots"][robot] = {
+                key: self.non_negative(f"{where}.{key}", numbers.get(key))
+                for key in ("time_s", "energy_wh")
+            }
+        checked["makespan_s"] = self.non_negative(f"{item}.makespan_s", entry.get("makespan_s"))
+        return checked
+
+    def non_negative(self, item: str, value: object) -> float:
+        number = self.number(item, value)
+        if number < 0:
+            self.fail(item, "must be >= 0")
+        return number
 
     def leg(self, item: str, value: object) -> Leg:
         if not isinstance(value, dict) or not (

@@ -11,16 +11,28 @@ from __future__ import annotations
 import numpy as np
 
 from uavmrta.costs import SiteCosts, site_costs
+from uavmrta.costs.flight import COST_MODELS, CostModel, FlightCosts, flight_costs
 from uavmrta.errors import MissionError
 from uavmrta.mission.model import Mission
 from uavmrta.planning.problem import Objective, ProblemData
 
 
 def problem_from_mission(
-    mission: Mission, costs: SiteCosts | None = None, objective: Objective | None = None
+    mission: Mission,
+    costs: SiteCosts | None = None,
+    objective: Objective | None = None,
+    cost_model: CostModel = "transit",
 ) -> tuple[ProblemData, SiteCosts]:
-    """Return the problem of a mission and its site costs; raise MissionError if impossible."""
+    """Return the problem of a mission and its site costs; raise MissionError if impossible.
+
+    ``cost_model`` "flight" prices take-off, landing and each stop's inspection on top of the
+    transit (`uavmrta.costs.flight`); "transit" is the paper's model.
+    """
+    if cost_model not in COST_MODELS:
+        raise ValueError(f"unknown cost model {cost_model!r}; models: {', '.join(COST_MODELS)}")
     costs = costs if costs is not None else site_costs(mission)
+    flight = flight_costs(mission) if cost_model == "flight" else None
+    objective = objective or mission.objective
     measurement_ids = tuple(m.id for m in mission.measurements)
     index = {q: n for n, q in enumerate(measurement_ids)}
     tasks = mission.tasks
@@ -28,11 +40,12 @@ def problem_from_mission(
         [[q in robot.sensors for q in measurement_ids] for robot in mission.robots], dtype=bool
     )
     budget = np.array(
-        [np.inf if r.budget is None else r.budget for r in mission.robots], dtype=np.float64
+        [_budget(mission, k, flight, objective) for k in range(len(mission.robots))],
+        dtype=np.float64,
     )
     problem = ProblemData.build(
         name=mission.name,
-        objective=objective or mission.objective,
+        objective=objective,
         cost=costs.cost,
         carries=carries,
         task_site=np.array([t.site for t in tasks], dtype=np.int64),
@@ -41,6 +54,7 @@ def problem_from_mission(
         site_ids=tuple(s.id for s in mission.sites),
         robot_ids=tuple(r.id for r in mission.robots),
         measurement_ids=measurement_ids,
+        flight=flight,
     )
     for t in problem.impossible_tasks():
         site = int(problem.task_site[t])
@@ -50,3 +64,26 @@ def problem_from_mission(
             location=mission.where(f"sites[{site}]"),
         )
     return problem, costs
+
+
+def _budget(mission: Mission, k: int, flight: FlightCosts | None, objective: Objective) -> float:
+    """Return robot k's budget B_k in cost units (inf: none).
+
+    A budget given in energy is converted at the robot's own rate. Under ``--costs flight`` the
+    rate is the least cost per Wh of any part of its flight (transit at cruise, a stop, the
+    take-off and landing), so a plan within the cost budget is within the energy budget; under
+    MinSum every part has the same rate and the conversion is exact. Under ``--costs transit``
+    only transit is priced, and the budget is the transit that uses that energy.
+    """
+    robot = mission.robots[k]
+    if robot.energy_budget_wh is None:
+        return np.inf if robot.budget is None else float(robot.budget)
+    costs = flight_costs(mission) if flight is None else flight
+    rate = 1.0 / float(costs.transit_energy_wh_per_unit[k])
+    if flight is not None:
+        service = flight.service_cost(objective)[k]
+        energy = flight.stop_energy_wh[k]
+        priced = energy > 0
+        if priced.any():
+            rate = min(rate, float((service[priced] / energy[priced]).min()))
+    return float(robot.energy_budget_wh) * rate

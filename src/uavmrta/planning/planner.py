@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from uavmrta.costs import SiteCosts
+from uavmrta.costs.flight import CostModel
 from uavmrta.errors import InfeasibleError
 from uavmrta.mission.model import Mission
 from uavmrta.planning.checker import CheckReport, check_plan
@@ -144,9 +145,14 @@ def plan_mission(
     time_limit: float | None = None,
     progress: Progress | None = None,
     stop: threading.Event | None = None,
+    cost_model: CostModel = "transit",
     **params: Any,
 ) -> MissionPlan:
     """Return a checked plan of a mission: Dijkstra costs per robot, the solver, the checker.
+
+    ``cost_model`` "flight" prices take-off, landing and each inspection stop too
+    (`uavmrta.costs.flight`); "transit", the default here, is the paper's model (the public
+    `uavmrta.plan` and the CLI default to "flight").
 
     ``objective`` overrides the mission's; ``params`` are the solver's settings (for the GAs
     ``population`` and ``generations``, for ga-lns also its `LNSParams`, for the MILP its
@@ -154,7 +160,7 @@ def plan_mission(
     when no plan within every budget is found; `MissionError` when the mission is impossible
     (a site no robot reaches, a task no robot can do).
     """
-    problem, costs = problem_from_mission(mission, objective=objective)
+    problem, costs = problem_from_mission(mission, objective=objective, cost_model=cost_model)
     return plan_problem(
         problem,
         solver=solver,

@@ -7,6 +7,17 @@ Notation (the paper's): ``cost[k, i, j]`` = c(i, j, k); ``carries[k, q]`` = p_{k
 ``task_site[t]``, ``task_measurement[t]`` describe task j_t = (i, q); ``budget[k]`` = B_k (inf
 when the robot has none). ``capable[k, t]`` is what a solver may assign: robot k carries the
 sensor of task t, reaches its site, and can fly depot -> site -> depot within its budget.
+
+Service (``--costs flight``): ``service[k, i]`` is what one stop of robot k at site i costs (one
+turn of its contour, whatever tasks it does there), ``service[k, 0]`` its take-off and landing,
+in the robot's cost unit (`uavmrta.costs.flight`). Every solver reads the one matrix ``cost``,
+so the service is folded into it: ``cost[k, i, j] = transit[k, i, j] + (service[k, i] +
+service[k, j]) / 2`` for i != j, and 0 on the diagonal. A tour passes through each of its stops
+and the depot on exactly two arcs, so its ``cost`` is its transit, plus its take-off and
+landing, plus one service per stop; two tasks done in one stop (consecutive, same site) share
+it, as the simulator flies them. The matrix stays symmetric and metric, which 2-opt, or-opt and
+the MILP's degree rows rely on; the MILP's objective over the arcs equals transit plus a service
+term on the visits, exactly (degree 2 at every visited node), its LP relaxation included.
 """
 
 from __future__ import annotations
@@ -16,6 +27,8 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+
+from uavmrta.costs.flight import CostModel, FlightCosts
 
 Objective = Literal["minsum", "minmax"]
 OBJECTIVES: tuple[Objective, ...] = ("minsum", "minmax")
@@ -28,6 +41,8 @@ class ProblemData:
     name: str
     objective: Objective
     cost: NDArray[np.float64]
+    transit: NDArray[np.float64]
+    service: NDArray[np.float64]
     carries: NDArray[np.bool_]
     task_site: NDArray[np.int64]
     task_measurement: NDArray[np.int64]
@@ -36,6 +51,12 @@ class ProblemData:
     site_ids: tuple[str, ...]
     robot_ids: tuple[str, ...]
     measurement_ids: tuple[str, ...]
+    flight: FlightCosts | None = None
+
+    @property
+    def cost_model(self) -> CostModel:
+        """Return "flight" when the service is priced (`uavmrta.costs.flight`), else "transit"."""
+        return "transit" if self.flight is None else "flight"
 
     @property
     def num_robots(self) -> int:
@@ -66,10 +87,11 @@ class ProblemData:
         inputs = {
             name: getattr(self, name)
             for name in (
-                "name", "objective", "cost", "carries", "task_site", "task_measurement",
-                "budget", "site_ids", "robot_ids", "measurement_ids",
+                "name", "objective", "carries", "task_site", "task_measurement",
+                "budget", "site_ids", "robot_ids", "measurement_ids", "flight",
             )
         }  # fmt: skip
+        inputs["cost"] = self.transit
         unknown = set(changes) - set(inputs)
         if unknown:
             raise TypeError(f"not an input of ProblemData.build: {', '.join(sorted(unknown))}")
@@ -88,8 +110,12 @@ class ProblemData:
         site_ids: tuple[str, ...],
         robot_ids: tuple[str, ...],
         measurement_ids: tuple[str, ...],
+        flight: FlightCosts | None = None,
     ) -> ProblemData:
         """Return validated problem data; raise ValueError on any inconsistency.
+
+        ``cost`` is the transit c(i, i', k); with ``flight`` the service of each stop, priced
+        for ``objective``, is folded into the solvers' ``cost`` (see the module docstring).
 
         Callers that read user files check first and raise their own errors naming the item;
         the checks here guard the invariants every solver relies on.
@@ -118,6 +144,18 @@ class ProblemData:
             raise ValueError("budget must hold one positive value (or inf) per robot")
         if len(site_ids) != num_sites or len(robot_ids) != num_robots:
             raise ValueError("site_ids and robot_ids must name every site and robot")
+        transit = cost
+        service = np.zeros((num_robots, num_sites))
+        if flight is not None:
+            service = np.array(flight.service_cost(objective), dtype=np.float64, order="C")
+            if service.shape != (num_robots, num_sites) or not np.isfinite(service).all():
+                raise ValueError("the flight service must be R x A finite costs")
+            if (service < 0).any():
+                raise ValueError("the flight service costs must be >= 0")
+            cost = transit + 0.5 * (service[:, :, None] + service[:, None, :])
+            cost[:, np.arange(num_sites), np.arange(num_sites)] = np.diagonal(
+                transit, axis1=1, axis2=2
+            )
         round_trip = cost[:, 0, task_site] + cost[:, task_site, 0]
         capable = (
             carries[:, task_measurement]
@@ -126,12 +164,23 @@ class ProblemData:
         )
         # C order and read-only everywhere: the compiled kernels are then compiled once for
         # one array type, whatever the problem came from.
-        for array in (cost, carries, task_site, task_measurement, budget, capable):
+        for array in (
+            cost,
+            transit,
+            service,
+            carries,
+            task_site,
+            task_measurement,
+            budget,
+            capable,
+        ):
             array.setflags(write=False)
         return ProblemData(
             name=name,
             objective=objective,
             cost=cost,
+            transit=transit,
+            service=service,
             carries=carries,
             task_site=task_site,
             task_measurement=task_measurement,
@@ -140,6 +189,7 @@ class ProblemData:
             site_ids=tuple(site_ids),
             robot_ids=tuple(robot_ids),
             measurement_ids=tuple(measurement_ids),
+            flight=flight,
         )
 
     def impossible_tasks(self) -> list[int]:
@@ -159,8 +209,8 @@ class ProblemData:
             if not np.isfinite(trip):
                 reasons.append(f"{self.robot_ids[k]} cannot reach {self.site_ids[i]}")
             else:
+                what = "the round trip" if self.flight is None else "the round trip and its stop"
                 reasons.append(
-                    f"{self.robot_ids[k]} needs {trip:g} for the round trip, "
-                    f"budget {self.budget[k]:g}"
+                    f"{self.robot_ids[k]} needs {trip:g} for {what}, budget {self.budget[k]:g}"
                 )
         return "; ".join(reasons)

@@ -52,13 +52,21 @@ def verify_plan(
         mission = mission or plan.mission
         if mission is None:
             raise PlanError("embeds no mission: give the mission or an instance", location=source)
-        problem, _ = problem_from_mission(mission, objective=plan.objective)
+        problem, _ = problem_from_mission(
+            mission, objective=plan.objective, cost_model=plan.cost_model
+        )
         fault = _unknown_index(plan, problem.num_robots, problem.num_sites)
         if fault is not None:
             raise PlanError(
                 "names a robot or site index the mission does not have", item=fault, location=source
             )
         path_violations = check_cell_paths(mission, plan)
+    model_violations: tuple[str, ...] = ()
+    if problem.cost_model != plan.cost_model:
+        model_violations = (
+            f"the plan is priced with {plan.cost_model} costs; the instance has "
+            f"{problem.cost_model} costs only",
+        )
     report = check_plan(
         problem,
         plan.solution,
@@ -74,7 +82,7 @@ def verify_plan(
         and all(0 <= k < problem.num_robots for k in solution.assignment)
     )
     if not derivable:
-        return Verification(problem, report, report.violations + path_violations)
+        return Verification(problem, report, model_violations + report.violations + path_violations)
     from uavmrta.planning.mission_plan import robot_plans
 
     expected = robot_plans(problem, solution, report.route_costs)
@@ -86,7 +94,9 @@ def verify_plan(
         or plan.max_cost is not None
     )
     entries = _entry_violations(plan, problem, expected, report, own_mission) if claims else ()
-    return Verification(problem, report, report.violations + entries + path_violations, expected)
+    return Verification(
+        problem, report, model_violations + report.violations + entries + path_violations, expected
+    )
 
 
 def _entry_violations(
@@ -115,6 +125,11 @@ def _entry_violations(
             v.append(f"{name}'s legs do not follow its route")
         elif not all(_close(a.cost, b.cost) for a, b in zip(claimed.legs, want.legs, strict=True)):
             v.append(f"{name}'s leg costs are not c(i, i', k) of the problem")
+        if not _close(claimed.service_cost, want.service_cost):
+            v.append(
+                f"{name} claims service cost {claimed.service_cost:g}; its take-off, landing "
+                f"and stops cost {want.service_cost:g} under {problem.cost_model} costs"
+            )
         if budgets:
             for field, have, right in (
                 ("budget", claimed.budget, want.budget),

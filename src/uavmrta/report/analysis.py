@@ -188,7 +188,9 @@ def experiment_numbers(plan: MissionPlan, logs: FlightLogs) -> dict[str, Any]:
     robots = logs.summary["robots"]
     rate = {q: fits["transit"][f"{q}_vs_cost"][1].slope for q, _ in _QUANTITIES}
     whole_time = {robot: float(robots[robot]["flight_time_s"]) for robot in transit}
-    planned = {robot: float(transit[robot].cost[-1]) for robot in transit}
+    # The plan's whole route cost: its transit, and under flight costs its service too.
+    route_cost = {r.id: r.route_cost for r in plan.robots}
+    planned = {robot: float(route_cost.get(robot, transit[robot].cost[-1])) for robot in transit}
     return {
         "objective": plan.objective,
         "planned_objective": plan.objective_value,

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from uavmrta import __version__
+from uavmrta.costs.flight import CostModel
 from uavmrta.files import (
     OutputFolder,
     make_folder,
@@ -72,8 +73,12 @@ def run_experiments(
     seed: int = 0,
     solver: str = DEFAULT_SOLVER,
     stage: Stage | None = None,
+    cost_model: CostModel = "flight",
 ) -> dict[str, Any]:
     """Plan, fly and analyse both objectives; write every output; return the summary.
+
+    Both objectives are also planned (not flown) with the other cost model, so that the summary
+    says what pricing take-off, landing and inspections changes (``cost_models``).
 
     An earlier ``summary.json`` in ``out_dir`` is removed before anything else and the new one
     written last; the caller clears the rest of an earlier output (`RUN_OUTPUT`).
@@ -85,7 +90,9 @@ def run_experiments(
     logs: dict[str, FlightLogs] = {}
     for objective in OBJECTIVES:
         say(f"planning {objective}")
-        plan = plan_mission(mission, objective=objective, solver=solver, seed=seed)
+        plan = plan_mission(
+            mission, objective=objective, solver=solver, seed=seed, cost_model=cost_model
+        )
         folder = make_folder(out / objective)
         plan.save(folder / "plan.json")
         say(f"flying {objective}")
@@ -94,11 +101,24 @@ def run_experiments(
         plans[objective] = plan
         logs[objective] = read_flight_logs(folder / "flight")
 
+    other: CostModel = "transit" if cost_model == "flight" else "flight"
+    say(f"planning with {other} costs, to compare")
+    compared = {
+        objective: plan_mission(
+            mission, objective=objective, solver=solver, seed=seed, cost_model=other
+        )
+        for objective in OBJECTIVES
+    }
     say("analysing")
     numbers: dict[str, dict[str, Any]] = {
         objective: experiment_numbers(plans[objective], logs[objective]) for objective in OBJECTIVES
     }
     summary = _summary(mission, plans, logs, numbers, seed, solver)
+    summary["cost_model"] = cost_model
+    summary["cost_models"] = {
+        model: {objective: _plan_outline(by[objective]) for objective in OBJECTIVES}
+        for model, by in ((cost_model, plans), (other, compared))
+    }
     _write_tables(out, logs)
     say("drawing figures")
     figures = {
@@ -160,6 +180,19 @@ def _summary(
         "min_separation_m": separation,
         "checks": checks,
         "experiments": numbers,
+    }
+
+
+def _plan_outline(plan: MissionPlan) -> dict[str, Any]:
+    """Return what a plan decides, for comparing cost models: robots, sequences, costs."""
+    return {
+        "objective_value": plan.objective_value,
+        "robots": {r.id: list(r.sites) for r in plan.flying_robots},
+        "longest_robots": [
+            r.id
+            for r in plan.flying_robots
+            if plan.max_cost is not None and r.route_cost == plan.max_cost
+        ],
     }
 
 
