@@ -6,7 +6,7 @@ the model here is the autopilot plus airframe seen from that interface: each ang
 command as a first-order lag, the thrust is whatever gives the commanded vertical acceleration
 (capped by the motors), its tilt gives the horizontal acceleration, and linear (rotor) plus
 quadratic (parasite) drag (`Airframe.drag_n`, the drag the power model charges for) act against
-the airspeed in a steady wind with Gauss-Markov gusts.
+the airspeed in a steady wind with first-order Dryden (Gauss-Markov) gusts.
 A GPS-like sensor adds a slowly varying bias and white noise to the measured position; the
 controller and the avoidance field see only the measurement, never the true state.
 
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numba import njit
@@ -27,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from uavmrta.mission.airframe import F450_CLASS, STANDARD_GRAVITY_M_S2, Airframe
 from uavmrta.mission.geo import wrap_angle
+from uavmrta.mission.model import Mission
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -60,15 +62,31 @@ class AttitudeCommand:
         return cls(zero, zero.copy(), yaw, zero.copy())
 
 
+#: Turbulence levels of ``--turbulence``: ``wind`` takes its intensity from the mean wind
+#: itself, ``none`` flies the mean wind alone, and the others are MIL-HDBK-1797's low-altitude
+#: probabilities of exceedance set by the wind at 20 ft (W20): light 15 kt, moderate 30 kt,
+#: severe 45 kt.
+TurbulenceLevel = Literal["wind", "none", "light", "moderate", "severe"]
+TURBULENCE_LEVELS: tuple[TurbulenceLevel, ...] = ("wind", "none", "light", "moderate", "severe")
+_KNOT_M_S = 1852.0 / 3600.0
+_LEVEL_W20_M_S = {
+    "light": 15.0 * _KNOT_M_S,
+    "moderate": 30.0 * _KNOT_M_S,
+    "severe": 45.0 * _KNOT_M_S,
+}
+
+
 @dataclass(frozen=True)
 class GustParams:
     """Steady wind plus first-order Gauss-Markov gusts, per ENU axis.
 
     Each gust component is a first-order Gauss-Markov process of standard deviation
     ``sigma_m_s`` and correlation time ``time_constant_s``: the Dryden spectrum of
-    MIL-F-8785C / MIL-HDBK-1797 reduced to its first-order (longitudinal) form, which is what a
-    point-mass model can use. Every UAV gets its own independent gust (the UAVs of a mission fly
-    tens of metres apart, comparable to the gust length scales).
+    MIL-F-8785C / MIL-HDBK-1797 reduced to first order with the same variance and the same
+    integral time scale (so the same low-frequency power, what pushes a UAV off its track and
+    costs energy), which is what a point-mass model can use (`dryden_low_altitude`). Every UAV
+    gets its own independent gust (the UAVs of a mission fly tens of metres apart, comparable
+    to the gust length scales).
 
     Attributes:
         mean_wind_enu_m_s: the steady wind vector the air moves with, m/s (ENU).
@@ -87,15 +105,58 @@ class GustParams:
             raise ValueError(f"GustParams.time_constant_s must be > 0, got {self.time_constant_s}")
 
     @classmethod
-    def steady(cls, speed_m_s: float, from_deg: float) -> GustParams:
-        """Return a steady wind of ``speed_m_s`` blowing from bearing ``from_deg`` (0: from the
-        north, 90: from the east), with gusts of 10 % of its speed and a 2 s correlation time:
-        what ``simulate --wind SPEED DIR`` flies."""
+    def steady(
+        cls,
+        speed_m_s: float,
+        from_deg: float,
+        *,
+        altitude_m: float = 10.0,
+        cruise_speed_m_s: float = 5.0,
+        turbulence: TurbulenceLevel = "wind",
+    ) -> GustParams:
+        """Return a mean wind of ``speed_m_s`` blowing from bearing ``from_deg`` (0: from the
+        north, 90: from the east) with the Dryden low-altitude turbulence at ``altitude_m``:
+        what ``simulate --wind SPEED DIR`` flies (`for_mission` picks the altitude and speed).
+
+        ``turbulence`` sets the intensity (`TURBULENCE_LEVELS`): by default the standard's
+        sigma_w = 0.1 W20 with the mean wind taken as W20 (at 10-30 m the wind at 20 ft is
+        10-20 % weaker than at the flight level, so this errs on the gusty side). The gusts'
+        time scales are L / V at the airspeed V = sqrt(speed^2 + cruise^2), the RMS airspeed
+        of a UAV holding its cruise ground speed over all headings in that wind.
+        """
+        if turbulence not in TURBULENCE_LEVELS:
+            raise ValueError(f"turbulence must be one of {TURBULENCE_LEVELS}, got {turbulence!r}")
+        intensity = {"wind": speed_m_s, "none": 0.0}.get(turbulence)
+        w20 = _LEVEL_W20_M_S[turbulence] if intensity is None else intensity
+        gusts = cls.dryden_low_altitude(w20, altitude_m, math.hypot(speed_m_s, cruise_speed_m_s))
         bearing = math.radians(from_deg)
         return cls(
             mean_wind_enu_m_s=(-speed_m_s * math.sin(bearing), -speed_m_s * math.cos(bearing), 0.0),
-            sigma_m_s=(0.1 * speed_m_s,) * 3,
-            time_constant_s=(2.0,) * 3,
+            sigma_m_s=gusts.sigma_m_s,
+            time_constant_s=gusts.time_constant_s,
+        )
+
+    @classmethod
+    def for_mission(
+        cls,
+        mission: Mission,
+        speed_m_s: float,
+        from_deg: float,
+        turbulence: TurbulenceLevel = "wind",
+    ) -> GustParams:
+        """Return `steady` at a mission's lowest flight altitude (the most turbulent: shortest
+        length scales, strongest horizontal gusts) and its robots' mean cruise speed."""
+        altitudes = [
+            r.altitude if r.altitude is not None else mission.georef.flight_altitude
+            for r in mission.robots
+        ]
+        cruise = sum(r.speed for r in mission.robots) / max(len(mission.robots), 1)
+        return cls.steady(
+            speed_m_s,
+            from_deg,
+            altitude_m=min(altitudes, default=mission.georef.flight_altitude),
+            cruise_speed_m_s=cruise,
+            turbulence=turbulence,
         )
 
     @classmethod
@@ -104,15 +165,23 @@ class GustParams:
         wind_speed_6m_m_s: float,
         altitude_m: float,
         airspeed_m_s: float = 5.0,
-        wind_from_rad: float = 0.0,
+        wind_towards_rad: float = 0.0,
     ) -> GustParams:
         """Return the MIL-F-8785C low-altitude (< 1000 ft) Dryden intensities and time scales.
 
-        ``wind_speed_6m_m_s`` is the mean wind W20 at 20 ft (6.1 m), m/s; ``wind_from_rad`` the
-        direction it blows towards, counter-clockwise from east. The standard's formulas, with
-        h in feet: sigma_w = 0.1 W20, sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4,
-        L_u = L_v = h / (0.177 + 0.000823 h)^1.2, L_w = h; the correlation time is L / V. The
-        standard assumes forward flight, so ``airspeed_m_s`` is floored at 1 m/s for hover.
+        ``wind_speed_6m_m_s`` is the mean wind W20 at 20 ft (6.1 m), m/s, also the mean wind
+        returned; ``wind_towards_rad`` the direction it blows towards, counter-clockwise from
+        east. The standard's formulas, with h in feet: sigma_w = 0.1 W20, sigma_u = sigma_v =
+        sigma_w / (0.177 + 0.000823 h)^0.4, L_u = L_v = h / (0.177 + 0.000823 h)^1.2, L_w = h.
+
+        Time constants: the longitudinal spectrum, sigma_u^2 (2 L_u / pi) / (1 + (L_u Omega)^2),
+        is exactly a first-order Gauss-Markov process of time constant L_u / V. The vertical one,
+        sigma_w^2 (L_w / pi) (1 + 3 (L_w Omega)^2) / (1 + (L_w Omega)^2)^2, has the
+        autocorrelation sigma_w^2 (1 - x / (2 L_w)) exp(-x / L_w) and so the integral scale
+        L_w / 2: its first-order process has the time constant L_w / (2 V). Both horizontal ENU
+        axes take the longitudinal L_u / V: the heading changes from leg to leg and the
+        along-track gust is the one that changes ground speed and energy. The standard assumes
+        forward flight, so ``airspeed_m_s`` is floored at 1 m/s for hover.
         """
         if wind_speed_6m_m_s < 0.0:
             raise ValueError(f"wind speed must be >= 0 m/s, got {wind_speed_6m_m_s}")
@@ -124,11 +193,11 @@ class GustParams:
         l_w_m = h_ft / _FEET_PER_METRE
         v = max(airspeed_m_s, 1.0)
         mean = (
-            wind_speed_6m_m_s * math.cos(wind_from_rad),
-            wind_speed_6m_m_s * math.sin(wind_from_rad),
+            wind_speed_6m_m_s * math.cos(wind_towards_rad),
+            wind_speed_6m_m_s * math.sin(wind_towards_rad),
             0.0,
         )
-        return cls(mean, (sigma_u, sigma_u, sigma_w), (l_u_m / v, l_u_m / v, l_w_m / v))
+        return cls(mean, (sigma_u, sigma_u, sigma_w), (l_u_m / v, l_u_m / v, l_w_m / (2.0 * v)))
 
 
 @dataclass(frozen=True)

@@ -433,8 +433,8 @@ def simulate(
         plan: a mission plan (its mission embedded, cell paths on legs).
         seed: seed of the one random generator (gusts, GPS noise).
         dt: integration and control step, s.
-        wind: steady wind and gusts, or ``(speed m/s, from degrees)`` for
-            `GustParams.steady` (None: calm air).
+        wind: steady wind and gusts, or ``(speed m/s, from degrees)`` for that mean wind
+            with its Dryden turbulence, `GustParams.for_mission` (None: calm air).
         max_time_s: simulated time after which UAVs still flying end with "timeout", s; None
             for three times the longest route's estimated duration plus two minutes.
         params: the simulator's tunables.
@@ -442,9 +442,9 @@ def simulate(
     if dt <= 0.0:
         raise ValueError(f"dt must be > 0 s, got {dt}")
     p = params if params is not None else SimulationParams()
-    if isinstance(wind, tuple):
-        wind = GustParams.steady(*wind)
     mission, routes = plan_routes(plan, p)
+    if isinstance(wind, tuple):
+        wind = GustParams.for_mission(mission, *wind)
     if max_time_s is None:
         max_time_s = default_max_time_s(routes, mission, p)
     core = FlightCore(mission, routes, rng=np.random.default_rng(seed), dt=dt, wind=wind, params=p)
