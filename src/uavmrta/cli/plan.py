@@ -17,9 +17,11 @@ from rich.markup import escape
 from rich.table import Table
 
 from uavmrta.cli.common import ExitCode, err, mission_path, out, solver_progress
+from uavmrta.cli.wind import check_wind, wind_option
 from uavmrta.errors import InfeasibleError, InputError
 
 if TYPE_CHECKING:
+    from uavmrta.costs.wind import Wind
     from uavmrta.planning.mission_plan import MissionPlan
 
 
@@ -56,6 +58,7 @@ if TYPE_CHECKING:
     help="Plan file to write [NAME-OBJECTIVE.plan.json].",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the plan JSON instead of the summary.")
+@wind_option("refuses (exit 3) a leg the airframe cannot fly at cruise speed, warns above 80 %.")
 def plan(
     mission: str | None,
     instance: str | None,
@@ -67,6 +70,7 @@ def plan(
     generations: int | None,
     out_path: str | None,
     as_json: bool,
+    wind: Wind | None,
 ) -> None:
     """Allocate every task of MISSION (default: the bundled Laugui example) and write the plan."""
     from uavmrta.mission import load_mission
@@ -83,6 +87,8 @@ def plan(
         )
     if mission and instance:
         raise click.UsageError("give a MISSION or --instance FILE, not both")
+    if instance and wind:
+        raise click.UsageError("--wind needs a MISSION: an instance has no map to fly")
     params: dict[str, Any] = {}
     if population is not None:
         params["population"] = population
@@ -100,6 +106,7 @@ def plan(
     else:
         loaded = load_mission(mission_path(mission))
         problem, costs = problem_from_mission(loaded, objective=objective)  # type: ignore[arg-type]
+        check_wind(loaded, costs, wind)
 
     # Refused before solving: a search of minutes should not end in an unwritable path.
     path = Path(out_path) if out_path else Path(_file_name(problem.name, problem.objective))

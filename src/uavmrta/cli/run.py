@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 from rich import box
@@ -11,6 +11,10 @@ from rich.markup import escape
 from rich.table import Table
 
 from uavmrta.cli.common import err, mission_path, out, out_folder_option, output_folder
+from uavmrta.cli.wind import gusts, turbulence_option, wind_option
+
+if TYPE_CHECKING:
+    from uavmrta.costs.wind import Wind
 
 
 @click.command()
@@ -19,7 +23,16 @@ from uavmrta.cli.common import err, mission_path, out, out_folder_option, output
 @click.option(
     "--seed", type=int, default=0, show_default=True, help="Seed of the planner and the flights."
 )
-def run(mission: str | None, out_dir: str, overwrite: bool, seed: int) -> None:
+@wind_option("both plans fly it with its Dryden turbulence (--turbulence).")
+@turbulence_option()
+def run(
+    mission: str | None,
+    out_dir: str,
+    overwrite: bool,
+    seed: int,
+    wind: Wind | None,
+    turbulence: str,
+) -> None:
     """Plan MISSION (default: the bundled example) with MinSum and MinMax, fly both plans, and
     report whether planned cost predicts energy (MinSum) and flight time (MinMax)."""
     from uavmrta.mission import load_mission
@@ -30,7 +43,11 @@ def run(mission: str | None, out_dir: str, overwrite: bool, seed: int) -> None:
     output_folder(out_dir, RUN_OUTPUT, overwrite)
     with err.status("starting...") as status:
         summary = run_experiments(
-            loaded, out_dir, seed=seed, stage=lambda name: status.update(f"{name}...")
+            loaded,
+            out_dir,
+            seed=seed,
+            stage=lambda name: status.update(f"{name}..."),
+            wind=gusts(loaded, wind, turbulence),
         )
     out.print(
         "mission: the whole mission, take-off to landing; transit: the legs between sites, all "

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 from rich.markup import escape
 from rich.table import Table
 
 from uavmrta.cli.common import err, out, out_folder_option, output_folder, plan_argument
+from uavmrta.cli.wind import gusts, turbulence_option, wind_option
+
+if TYPE_CHECKING:
+    from uavmrta.costs.wind import Wind
 
 
 @click.command()
@@ -17,25 +22,25 @@ from uavmrta.cli.common import err, out, out_folder_option, output_folder, plan_
 @click.option(
     "--seed", type=int, default=0, show_default=True, help="Seed of wind gusts and GPS noise."
 )
-@click.option(
-    "--wind",
-    nargs=2,
-    type=float,
-    metavar="SPEED DIR",
-    help="Steady wind: speed in m/s, direction it blows from in degrees (0 = from the north).",
-)
+@wind_option("the UAVs fly it with its Dryden turbulence (--turbulence).")
+@turbulence_option()
 def simulate(
-    plan_path: str, out_dir: str, overwrite: bool, seed: int, wind: tuple[float, float] | None
+    plan_path: str,
+    out_dir: str,
+    overwrite: bool,
+    seed: int,
+    wind: Wind | None,
+    turbulence: str,
 ) -> None:
     """Fly PLAN (a mission plan file) in the batch simulator and write its logs to --out."""
     from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.sim.flight_logs import FLIGHT_LOGS
     from uavmrta.sim.simulator import simulate as fly
 
-    plan, _ = MissionPlan.load_flyable(plan_path, "flown")
+    plan, mission = MissionPlan.load_flyable(plan_path, "flown")
     output_folder(out_dir, FLIGHT_LOGS, overwrite)
     with err.status("flying the plan..."):
-        result = fly(plan, seed=seed, wind=wind)
+        result = fly(plan, seed=seed, wind=gusts(mission, wind, turbulence))
     written = result.save(out_dir)
     table = Table(title=f"simulation of {plan_path}", title_justify="left")
     for column in ("robot", "status", "tasks", "flight time s", "energy Wh", "planned cost"):

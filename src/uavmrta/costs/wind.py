@@ -131,7 +131,7 @@ def wind_leg_factors(
         m = int(site_costs.robot_map[k])
         if m not in moves_by_map:  # the paths of a map, once (robots of one map share them)
             moves_by_map[m] = np.array(
-                [leg_moves(site_costs, k, i, j) for i, j in zip(*upper, strict=True)]
+                [leg_moves(site_costs, k, int(i), int(j)) for i, j in zip(*upper, strict=True)]
             ).reshape(-1, 9)
         length = moves_by_map[m] * _MOVE_LENGTH  # (legs, 9) in cells
         total = length.sum(axis=1)

@@ -11,6 +11,7 @@ holding a summary is complete. Every file is replaced atomically.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -32,6 +33,7 @@ from uavmrta.planning.solvers import DEFAULT_SOLVER
 from uavmrta.report import figures as fig
 from uavmrta.report.analysis import correlations, experiment_numbers, sequences
 from uavmrta.report.html import metres, write_report
+from uavmrta.sim.dynamics import GustParams
 from uavmrta.sim.flight_logs import LOG_FILES, FlightLogs, read_flight_logs
 from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.simulator import simulate
@@ -72,8 +74,10 @@ def run_experiments(
     seed: int = 0,
     solver: str = DEFAULT_SOLVER,
     stage: Stage | None = None,
+    wind: GustParams | None = None,
 ) -> dict[str, Any]:
-    """Plan, fly and analyse both objectives; write every output; return the summary.
+    """Plan, fly (in ``wind``; None: calm air) and analyse both objectives; write every output;
+    return the summary.
 
     An earlier ``summary.json`` in ``out_dir`` is removed before anything else and the new one
     written last; the caller clears the rest of an earlier output (`RUN_OUTPUT`).
@@ -89,7 +93,7 @@ def run_experiments(
         folder = make_folder(out / objective)
         plan.save(folder / "plan.json")
         say(f"flying {objective}")
-        flown = simulate(plan, seed=seed)
+        flown = simulate(plan, seed=seed, wind=wind)
         flown.save(folder / "flight")
         plans[objective] = plan
         logs[objective] = read_flight_logs(folder / "flight")
@@ -99,6 +103,7 @@ def run_experiments(
         objective: experiment_numbers(plans[objective], logs[objective]) for objective in OBJECTIVES
     }
     summary = _summary(mission, plans, logs, numbers, seed, solver)
+    summary["wind"] = None if wind is None else dataclasses.asdict(wind)  # None: calm air
     _write_tables(out, logs)
     say("drawing figures")
     figures = {

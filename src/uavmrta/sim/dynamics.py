@@ -120,7 +120,7 @@ class GustParams:
 
         ``turbulence`` sets the intensity (`TURBULENCE_LEVELS`): by default the standard's
         sigma_w = 0.1 W20 with the mean wind taken as W20 (at 10-30 m the wind at 20 ft is
-        10-20 % weaker than at the flight level, so this errs on the gusty side). The gusts'
+        10-25 % weaker than at the flight level, so this errs on the gusty side). The gusts'
         time scales are L / V at the airspeed V = sqrt(speed^2 + cruise^2), the RMS airspeed
         of a UAV holding its cruise ground speed over all headings in that wind.
         """
