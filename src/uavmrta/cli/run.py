@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 from rich import box
@@ -18,6 +18,10 @@ from uavmrta.cli.common import (
     out_folder_option,
     output_folder,
 )
+from uavmrta.cli.wind import gusts, turbulence_option, wind_option
+
+if TYPE_CHECKING:
+    from uavmrta.costs.wind import Wind
 
 
 @click.command()
@@ -27,7 +31,17 @@ from uavmrta.cli.common import (
     "--seed", type=int, default=0, show_default=True, help="Seed of the planner and the flights."
 )
 @costs_option()
-def run(mission: str | None, out_dir: str, overwrite: bool, seed: int, cost_model: str) -> None:
+@wind_option("both plans fly it with its Dryden turbulence (--turbulence).")
+@turbulence_option()
+def run(
+    mission: str | None,
+    out_dir: str,
+    overwrite: bool,
+    seed: int,
+    wind: Wind | None,
+    turbulence: str,
+    cost_model: str,
+) -> None:
     """Plan MISSION (default: the bundled example) with MinSum and MinMax, fly both plans, and
     report whether planned cost predicts energy (MinSum) and flight time (MinMax)."""
     from uavmrta.mission import load_mission
@@ -43,6 +57,7 @@ def run(mission: str | None, out_dir: str, overwrite: bool, seed: int, cost_mode
             seed=seed,
             stage=lambda name: status.update(f"{name}..."),
             cost_model=cost_model,  # type: ignore[arg-type]
+            wind=gusts(loaded, wind, turbulence),
         )
     out.print(
         "mission: the whole mission, take-off to landing; transit: the legs between sites, all "

@@ -11,6 +11,7 @@ holding a summary is complete. Every file is replaced atomically.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -33,6 +34,7 @@ from uavmrta.planning.solvers import DEFAULT_SOLVER
 from uavmrta.report import figures as fig
 from uavmrta.report.analysis import correlations, experiment_numbers, sequences
 from uavmrta.report.html import metres, write_report
+from uavmrta.sim.dynamics import GustParams
 from uavmrta.sim.flight_logs import LOG_FILES, FlightLogs, read_flight_logs
 from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.simulator import simulate
@@ -74,8 +76,10 @@ def run_experiments(
     solver: str = DEFAULT_SOLVER,
     stage: Stage | None = None,
     cost_model: CostModel = "flight",
+    wind: GustParams | None = None,
 ) -> dict[str, Any]:
-    """Plan, fly and analyse both objectives; write every output; return the summary.
+    """Plan, fly (in ``wind``; None: calm air) and analyse both objectives; write every output;
+    return the summary.
 
     Both objectives are also planned (not flown) with the other cost model, so that the summary
     says what pricing take-off, landing and inspections changes (``cost_models``).
@@ -96,7 +100,7 @@ def run_experiments(
         folder = make_folder(out / objective)
         plan.save(folder / "plan.json")
         say(f"flying {objective}")
-        flown = simulate(plan, seed=seed)
+        flown = simulate(plan, seed=seed, wind=wind)
         flown.save(folder / "flight")
         plans[objective] = plan
         logs[objective] = read_flight_logs(folder / "flight")
@@ -119,6 +123,7 @@ def run_experiments(
         model: {objective: _plan_outline(by[objective]) for objective in OBJECTIVES}
         for model, by in ((cost_model, plans), (other, compared))
     }
+    summary["wind"] = None if wind is None else dataclasses.asdict(wind)  # None: calm air
     _write_tables(out, logs)
     say("drawing figures")
     figures = {
