@@ -200,6 +200,25 @@ def profile_power_w(airframe: Airframe) -> float:
     return ideal * (1.0 / airframe.figure_of_merit - airframe.induced_power_factor)
 
 
+def drawn_power_w(
+    load_w: ArrayLike, nominal_voltage_v: float, internal_resistance_ohm: float
+) -> FloatArray:
+    """Return the power a battery gives up, V_oc I, W, to deliver ``load_w`` at its terminals.
+
+    The pack's open-circuit voltage V_oc drives I through its internal resistance R, so
+    P = V_oc I - R I^2 and I = (V_oc - sqrt(V_oc^2 - 4 R P)) / (2 R): the load plus its I^2 R.
+    A load beyond the pack's maximum, V_oc^2 / (4 R), draws that maximum's current V_oc / 2R;
+    a negative load draws nothing. The simulator's battery (`uavmrta.sim.battery`) and the
+    flight predictions (`uavmrta.sim.predict`) both charge this.
+    """
+    p = np.maximum(np.asarray(load_w, dtype=float), 0.0)
+    v, r = nominal_voltage_v, internal_resistance_ohm
+    if r == 0.0:
+        return np.asarray(p, dtype=float)
+    current = (v - np.sqrt(np.maximum(v * v - 4.0 * r * p, 0.0))) / (2.0 * r)
+    return np.asarray(v * current, dtype=float)
+
+
 def hover_power_w(airframe: Airframe = F450_CLASS) -> float:
     """Return the electrical hover power, W: W^(3/2) / sqrt(2 rho A) / FoM / eta."""
     return float(RotaryWingPower(airframe).update(np.zeros((1, 3)))[0])

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from uavmrta.costs.power import drawn_power_w
 from uavmrta.mission.airframe import LIPO_CELL_R0_OHM
 
 FloatArray = NDArray[np.float64]
@@ -109,16 +110,9 @@ class Battery:
         return np.asarray(step, dtype=float)
 
     def drawn_power_w(self, load_w: ArrayLike) -> FloatArray:
-        """Return the power the pack gives up, V_oc I, W, to deliver ``load_w`` at its terminals.
-
-        A load beyond the pack's maximum, V_oc^2 / (4 R), draws that maximum's current V_oc / 2R.
-        """
-        p = np.asarray(load_w, dtype=float)
-        out = np.empty(p.size)
-        _drawn_power(
-            p.reshape(-1), 1.0, self.nominal_voltage_v, self.internal_resistance_ohm, 1.0, out
-        )
-        return out.reshape(p.shape)
+        """Return the power the pack gives up, V_oc I, W, to deliver ``load_w`` at its terminals
+        (`uavmrta.costs.power.drawn_power_w`, the same formula as `update`'s kernel)."""
+        return drawn_power_w(load_w, self.nominal_voltage_v, self.internal_resistance_ohm)
 
 
 @njit(cache=True)
