@@ -20,6 +20,7 @@ power model (`uavmrta.costs.power`), the same contour after clearance shrinking
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -37,6 +38,11 @@ from uavmrta.mission.airframe import (
 from uavmrta.mission.model import Mission
 
 CostModel = Literal["transit", "flight"]
+
+#: The landing's mean descent speed over its set rate: the controller's position integrator
+#: speeds the descent from 1 to 2 m/s over the first 20 s (`uavmrta.sim.predict.landing_time_s`
+#: works it out; at the default 30 m the landing takes 20 s, 1.5 m/s on average).
+LANDING_SPEED_UP = 1.5
 COST_MODELS: tuple[CostModel, ...] = ("transit", "flight")
 
 FloatArray = NDArray[np.float64]
@@ -47,7 +53,8 @@ class FlightCosts:
     """Per robot k and site i, what a stop takes, and the rates of the robot's transit.
 
     Attributes:
-        stop_time_s, stop_energy_wh: (R, A) one stop at site i (one turn of its contour);
+        stop_time_s, stop_energy_wh: (R, A) one stop at site i (one turn of its contour, at
+            the rate the simulator turns it, `turn_distance_m`);
             column 0 is the take-off and landing at the depot.
         transit_time_s_per_unit, transit_energy_wh_per_unit: (R,) time and energy of one
             cost unit of transit at the robot's cruise speed.
@@ -67,6 +74,20 @@ class FlightCosts:
         ):
             array.setflags(write=False)
 
+    def estimate(
+        self, robot: int, transit_cost: float, sites: Sequence[int]
+    ) -> tuple[float, float]:
+        """Return the (time s, energy Wh) the costs give a robot's tour: its transit, in cost
+        units, at the robot's rates, plus a stop at each of ``sites`` and the take-off and
+        landing. What the planner's numbers mean in seconds and watt-hours."""
+        stops = [0, *sites]
+        return (
+            transit_cost * float(self.transit_time_s_per_unit[robot])
+            + float(self.stop_time_s[robot, stops].sum()),
+            transit_cost * float(self.transit_energy_wh_per_unit[robot])
+            + float(self.stop_energy_wh[robot, stops].sum()),
+        )
+
     def service_cost(self, objective: str) -> FloatArray:
         """Return the (R, A) service cost of a stop in cost units: energy-equivalent transit
         under MinSum, time-equivalent under MinMax."""
@@ -85,7 +106,7 @@ def flight_costs(
     for i, site in enumerate(mission.sites):
         if not site.is_depot:
             contour, _ = inspection_contour(grid, site, clearance_m)
-            contour_m[i] = contour_length_m(contour)
+            contour_m[i] = turn_distance_m(contour)
     stop_time = np.zeros((num_robots, num_sites))
     stop_energy = np.zeros((num_robots, num_sites))
     time_per_unit = np.zeros(num_robots)
@@ -97,7 +118,7 @@ def flight_costs(
         inspect_w = level_power_w(af, robot.inspection_speed)
         hover_w = level_power_w(af, 0.0)
         climb_s = altitude / DEFAULT_CLIMB_SPEED_M_S
-        descent_s = altitude / DEFAULT_DESCENT_SPEED_M_S
+        descent_s = altitude / (LANDING_SPEED_UP * DEFAULT_DESCENT_SPEED_M_S)
         stop_time[k] = contour_m / robot.inspection_speed
         stop_energy[k] = inspect_w * stop_time[k] / 3600.0
         stop_time[k, 0] = climb_s + descent_s
@@ -115,6 +136,18 @@ def level_power_w(airframe: Airframe, ground_speed_m_s: float) -> float:
     thrust_per_kg = np.hypot(airframe.weight_n, drag) / airframe.mass_kg
     velocity = np.array([[ground_speed_m_s, 0.0, 0.0]])
     return float(RotaryWingPower(airframe).update(velocity, np.array([thrust_per_kg]))[0])
+
+
+def turn_distance_m(contour: FourierContour, samples: int = 720) -> float:
+    """Return the integral of the contour's distance d(beta) over one turn of its bearing, m.
+
+    The simulator moves an inspection's target point on at ``inspection_speed / d`` rad/s in
+    bearing (`uavmrta.sim.mission_state`), so one turn takes this over the speed: the contour's
+    length for a circle, less for a contour whose distance varies (d is floored at 0.5 m as
+    there).
+    """
+    beta = np.linspace(0.0, 2.0 * np.pi, samples, endpoint=False)
+    return float(np.mean(np.maximum(contour.radius_at(beta), 0.5)) * 2.0 * np.pi)
 
 
 def contour_length_m(contour: FourierContour) -> float:
