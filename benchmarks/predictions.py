@@ -4,7 +4,7 @@
 
 Random missions of `benchmarks/clearance.py` (50 x 50 cells of 10 m, 6-12 obstacle circles,
 8-20 sites, 3-6 robots, 4- or 8-connected), each planned MinMax and MinSum with the default
-solver, predicted (`uavmrta.sim.predict.predict_flight`) and flown in calm air with the default
+solver and ``--costs`` (default flight, the CLI's), predicted (`uavmrta.sim.predict.predict_flight`) and flown in calm air with the default
 GPS noise (seed 0). Per robot it compares the flight time and energy of the prediction and of
 the planner's cost-based estimate (`FlightCosts.estimate`: transit costs plus one service per
 stop and the take-off and landing, converted back with the robot's rates) with the simulated
@@ -68,6 +68,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--missions", type=int, default=40, help="random missions flown")
     parser.add_argument("--seed", type=int, default=0, help="first mission seed")
+    parser.add_argument(
+        "--costs", choices=("flight", "transit"), default="flight", help="the planner's cost model"
+    )
     args = parser.parse_args()
     logging.disable(logging.WARNING)
     err: dict[str, list[float]] = collections.defaultdict(list)
@@ -82,7 +85,10 @@ def main() -> None:
         seed += 1
         try:
             mission = build_mission(spec)
-            plans = {o: plan_mission(mission, objective=o, seed=0) for o in ("minmax", "minsum")}
+            plans = {
+                o: plan_mission(mission, objective=o, seed=0, cost_model=args.costs)
+                for o in ("minmax", "minsum")
+            }
             results = {o: simulate(p, seed=0) for o, p in plans.items()}
         except (MissionError, ValueError):
             continue  # a walled-in site, or no room for the take-off pads

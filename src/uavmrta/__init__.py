@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 __version__ = "0.1.0"
 
 if TYPE_CHECKING:
+    from uavmrta.api import plan
     from uavmrta.errors import (
         InfeasibleError,
         InputError,
@@ -33,7 +34,6 @@ if TYPE_CHECKING:
     from uavmrta.mission.load import example_path, load_mission
     from uavmrta.mission.model import Mission
     from uavmrta.planning.mission_plan import MissionPlan
-    from uavmrta.planning.planner import plan_mission as plan
     from uavmrta.planning.solvers import DEFAULT_SOLVER, SOLVERS
     from uavmrta.sim.dynamics import GustParams
     from uavmrta.sim.flight_logs import FlightResult
@@ -43,7 +43,7 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "load_mission": ("uavmrta.mission.load", "load_mission"),
     "example_path": ("uavmrta.mission.load", "example_path"),
     "Mission": ("uavmrta.mission.model", "Mission"),
-    "plan": ("uavmrta.planning.planner", "plan_mission"),
+    "plan": ("uavmrta.api", "plan"),
     "MissionPlan": ("uavmrta.planning.mission_plan", "MissionPlan"),
     "SOLVERS": ("uavmrta.planning.solvers", "SOLVERS"),
     "DEFAULT_SOLVER": ("uavmrta.planning.solvers", "DEFAULT_SOLVER"),

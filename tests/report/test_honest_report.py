@@ -20,7 +20,7 @@ from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.report import figures as fig
 from uavmrta.report.analysis import bottleneck
 from uavmrta.report.experiment import draw_figures
-from uavmrta.report.html import PAGE_IMAGE_WIDTH_PX
+from uavmrta.report.html import PAGE_IMAGE_WIDTH_PX, bottleneck_sentence
 from uavmrta.sim.flight_logs import read_flight_logs
 
 OBJECTIVES = ("minsum", "minmax")
@@ -92,10 +92,12 @@ def test_predicted_transit_is_planned_cost_times_the_fitted_rate(summary, object
 def test_the_minmax_bottleneck_is_stated_predicted_and_flown(run_dir, summary):
     plan = json.loads((run_dir / "minmax" / "plan.json").read_text())
     flight = json.loads((run_dir / "minmax" / "flight" / "summary.json").read_text())
-    costs = {r["id"]: r["route_cost"] for r in plan["robots"] if r["route_cost"] > 0}
+    # The plan carries its calm-air prediction; the pick is the robot predicted longest.
+    predicted = {robot: p["time_s"] for robot, p in plan["predicted"]["robots"].items()}
     times = {robot: r["flight_time_s"] for robot, r in flight["robots"].items()}
     found = summary["experiments"]["minmax"]["bottleneck"]
-    assert found["predicted_robots"] == [r for r, c in costs.items() if c == max(costs.values())]
+    assert found["basis"] == "predicted time"
+    assert found["predicted_robots"] == [max(predicted, key=predicted.__getitem__)]
     assert found["flown_robot"] == max(times, key=times.__getitem__)
     assert found["agree"] == (found["flown_robot"] in found["predicted_robots"])
     text = (run_dir / "report.html").read_text()
@@ -106,7 +108,15 @@ def test_a_wrong_bottleneck_is_called_wrong():
     # The random mission: r1 planned longest (94.8) but r2 flew longest.
     found = bottleneck({"r1": 94.8, "r2": 76.5}, {"r1": 299.0, "r2": 325.0})
     assert found["predicted_robots"] == ["r1"] and found["flown_robot"] == "r2"
-    assert found["agree"] is False
+    assert found["agree"] is False and found["near_tie"] is False
+    assert "picked the wrong robot" in bottleneck_sentence(found)
+
+
+def test_a_miss_within_two_percent_is_a_near_tie():
+    found = bottleneck({"r1": 127.0, "r2": 125.0}, {"r1": 125.0, "r2": 126.0}, "predicted time")
+    assert found["agree"] is False and found["near_tie"] is True
+    sentence = bottleneck_sentence(found)
+    assert "near-tie" in sentence and "predicted 125.0 s" in sentence
 
 
 def test_the_console_labels_what_it_shows(monkeypatch, capsys, summary, tmp_path):

@@ -152,6 +152,10 @@ def plan(
         # Stopped before the search reached the budgets: not a verdict on the mission (exit 3).
         err.print(f"interrupted: no plan within every budget found yet; {escape(str(exc))}")
         sys.exit(ExitCode.INTERRUPTED)
+    if loaded is not None:
+        from uavmrta.sim.predict import predicted_plan
+
+        result = predicted_plan(result)
     result.save(path)
     if as_json:
         click.echo(result.dumps())
@@ -194,8 +198,10 @@ def print_plan(plan: MissionPlan) -> None:
         title=f"{plan.name} - {plan.objective}, {plan.cost_model} costs", title_justify="left"
     )
     columns = ["robot", "tasks", "sites in order", "cost"]
-    columns += ["of it service"] if flight else []
-    columns += ["budget used"]
+    columns += ["of it\nservice"] if flight else []
+    predicted = plan.predicted["robots"] if plan.predicted is not None else None
+    columns += ["predicted\ntime s", "predicted\nWh"] if predicted is not None else []
+    columns += ["budget\nused"]
     for column in columns:
         table.add_column(
             column, justify="left" if column in ("robot", "sites in order") else "right"
@@ -206,9 +212,12 @@ def print_plan(plan: MissionPlan) -> None:
             robot.id,
             str(robot.num_tasks),
             " -> ".join(robot.sites) or "(stays at the depot)",
-            f"{robot.route_cost:.6g}",
+            f"{robot.route_cost:.5g}",
         ]
         row += [f"{robot.service_cost:.4g}"] if flight else []
+        if predicted is not None:
+            guess = predicted.get(robot.id)
+            row += [f"{guess['time_s']:.0f}", f"{guess['energy_wh']:.2f}"] if guess else ["-", "-"]
         row += ["-" if used is None else f"{100 * used:.0f}%"]
         table.add_row(*row)
     out.print(table)
@@ -217,6 +226,12 @@ def print_plan(plan: MissionPlan) -> None:
         f"(total {plan.total_cost:.6g}, longest {plan.max_cost:.6g}); "
         f"{plan.solver.name}, seed {plan.seed}, {plan.solver.run_time_s:.2f} s"
     )
+    if plan.predicted is not None:
+        total = sum(r["energy_wh"] for r in plan.predicted["robots"].values())
+        out.print(
+            f"predicted in calm air: makespan [bold]{plan.predicted['makespan_s']:.0f} s[/bold], "
+            f"energy {total:.2f} Wh in all (the simulator's models, no waits or avoidance)"
+        )
     if flight:
         out.print(
             "service: take-off, landing and one contour turn per stop, as the transit that "

@@ -10,12 +10,14 @@ least-squares line say how well cost predicts energy (MinSum) and time (MinMax).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from uavmrta.costs.flight import flight_costs
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.flight_logs import FlightLogs
 
@@ -45,13 +47,21 @@ class LinearFit:
         return asdict(self)
 
 
-def sequences(logs: FlightLogs, *, overheads: bool = False) -> dict[str, Sequence]:
+def sequences(
+    logs: FlightLogs,
+    *,
+    overheads: bool = False,
+    service: Mapping[str, Mapping[str, float]] | None = None,
+) -> dict[str, Sequence]:
     """Return each robot's cumulative series from its legs (and inspections) in the logs.
 
     Without ``overheads`` the series count transit between sites only, the paper's comparison
     ("between each two sites"): c(i, i', k) models moving from site to site, not climbing to the
     flight level, circling a site's contour or landing. With ``overheads`` they also count
-    take-off, each inspection and landing: what the battery sees.
+    take-off, each inspection and landing: what the battery sees; and ``service`` (a flight-cost
+    plan's, `stop_services`) adds to the cost what the plan priced for them: each stop's service
+    when the UAV leaves the stop, half the take-off and landing at the first point after the
+    take-off and half at touch-down.
     """
     inspection: dict[tuple[str, str], tuple[float, float]] = {}
     for row in logs.inspections:  # several tasks at one stop share one inspection
@@ -62,8 +72,11 @@ def sequences(logs: FlightLogs, *, overheads: bool = False) -> dict[str, Sequenc
         transit = [row for row in legs if row.get("kind", "transit") == "transit"]
         if not transit:
             continue
+        priced = (service or {}).get(robot, {}) if overheads else {}
+        depot_half = 0.5 * priced.get(transit[0]["origin"], 0.0)
         sites, cost, energy, time = [transit[0]["origin"]], [0.0], [0.0], [0.0]
         pending_t = pending_e = 0.0  # overheads flown since the last point
+        pending_c = depot_half  # priced service since the last point
         for leg in legs:
             if leg.get("kind", "transit") != "transit":
                 pending_t += leg["flight_time_s"] if overheads else 0.0
@@ -72,17 +85,32 @@ def sequences(logs: FlightLogs, *, overheads: bool = False) -> dict[str, Sequenc
             if overheads and len(sites) > 1:  # the inspection at the site being left
                 t, e = inspection.get((robot, leg["origin"]), (0.0, 0.0))
                 pending_t, pending_e = pending_t + t, pending_e + e
+                pending_c += priced.get(leg["origin"], 0.0)
             sites.append(leg["target"])
-            cost.append(cost[-1] + leg["planned_cost"])
+            cost.append(cost[-1] + pending_c + leg["planned_cost"])
             energy.append(energy[-1] + pending_e + leg["energy_wh"])
             time.append(time[-1] + pending_t + leg["flight_time_s"])
-            pending_t = pending_e = 0.0
+            pending_t = pending_e = pending_c = 0.0
         energy[-1] += pending_e  # the landing after the last transit
         time[-1] += pending_t
+        cost[-1] += depot_half
         result[robot] = Sequence(
             robot, tuple(sites), np.array(cost), np.array(energy), np.array(time)
         )
     return result
+
+
+def stop_services(plan: MissionPlan) -> dict[str, dict[str, float]]:
+    """Return what a flight-cost plan priced per robot for each stop (by site id; the depot's
+    is its take-off and landing), in its cost unit; empty for a transit-cost plan."""
+    mission = plan.mission
+    if plan.cost_model != "flight" or mission is None or plan.objective is None:
+        return {}
+    service = flight_costs(mission).service_cost(plan.objective)
+    return {
+        robot.id: {site.id: float(service[k, i]) for i, site in enumerate(mission.sites)}
+        for k, robot in enumerate(mission.robots)
+    }
 
 
 def linear_fit(x: NDArray[np.float64], y: NDArray[np.float64]) -> LinearFit:
@@ -142,8 +170,11 @@ def _leg_fits(
     return per_robot, pooled
 
 
-def _fits(logs: FlightLogs) -> dict[str, dict[str, tuple[dict[str, LinearFit], LinearFit]]]:
-    transit, full, legs = sequences(logs), sequences(logs, overheads=True), per_leg(logs)
+def _fits(
+    logs: FlightLogs, service: Mapping[str, Mapping[str, float]] | None = None
+) -> dict[str, dict[str, tuple[dict[str, LinearFit], LinearFit]]]:
+    transit, legs = sequences(logs), per_leg(logs)
+    full = sequences(logs, overheads=True, service=service)
     return {
         "transit": {f"{q}_vs_cost": correlations(transit, f"{q}_{u}") for q, u in _QUANTITIES},
         "whole_mission": {f"{q}_vs_cost": correlations(full, f"{q}_{u}") for q, u in _QUANTITIES},
@@ -157,18 +188,33 @@ def _fits(logs: FlightLogs) -> dict[str, dict[str, tuple[dict[str, LinearFit], L
 _QUANTITIES = (("energy", "wh"), ("time", "s"))
 
 
-def bottleneck(planned: dict[str, float], flown: dict[str, float]) -> dict[str, Any]:
+NEAR_TIE = 0.02
+"""Relative gap in the plan under which two robots' flights count as tied for the longest."""
+
+
+def bottleneck(
+    planned: dict[str, float], flown: dict[str, float], basis: str = "cost"
+) -> dict[str, Any]:
     """Return which robots the plan says take longest and which flew longest, and whether they agree.
 
-    Several robots can share the largest planned cost (MinMax ties are common); the plan is
-    right when the robot that flew longest is one of them.
+    ``planned`` is per robot its planned cost, or its predicted flight time (``basis``
+    "predicted time"). Several robots can share the largest (MinMax ties are common); the plan
+    is right when the robot that flew longest is one of them.
     """
     longest_cost = max(planned.values(), default=math.nan)
     predicted = [robot for robot, cost in planned.items() if cost == longest_cost]
     flew = max(flown, key=lambda robot: flown[robot], default=None)
+    flew_planned = planned.get(flew, math.nan) if flew is not None else math.nan
+    gap = (longest_cost - flew_planned) / longest_cost if longest_cost > 0 else math.nan
     return {
+        "flown_robot_planned": flew_planned,
+        # The plan's pick and the robot that flew longest were within NEAR_TIE of each other
+        # in the plan: closer than a calm-air prediction can tell apart (benchmarks/results/
+        # predictions.md), so a miss is a near-tie, not a wrong pick.
+        "near_tie": bool(flew not in predicted and gap <= NEAR_TIE),
         "predicted_robots": predicted,
         "predicted_cost": longest_cost,
+        "basis": basis,
         "flown_robot": flew,
         "flown_time_s": flown[flew] if flew is not None else math.nan,
         "agree": flew in predicted,
@@ -184,13 +230,19 @@ def experiment_numbers(plan: MissionPlan, logs: FlightLogs) -> dict[str, Any]:
     fitted rate (the slope of the pooled transit fit): a prediction of transit only.
     """
     transit = sequences(logs)
-    fits = _fits(logs)
+    fits = _fits(logs, stop_services(plan))
     robots = logs.summary["robots"]
     rate = {q: fits["transit"][f"{q}_vs_cost"][1].slope for q, _ in _QUANTITIES}
     whole_time = {robot: float(robots[robot]["flight_time_s"]) for robot in transit}
     # The plan's whole route cost: its transit, and under flight costs its service too.
     route_cost = {r.id: r.route_cost for r in plan.robots}
     planned = {robot: float(route_cost.get(robot, transit[robot].cost[-1])) for robot in transit}
+    # The bottleneck by the plan's predicted flight time when it carries one, else by cost.
+    predicted_time = (plan.predicted or {}).get("robots", {})
+    by_time = all(robot in predicted_time for robot in transit)
+    longest_by = (
+        {robot: float(predicted_time[robot]["time_s"]) for robot in transit} if by_time else planned
+    )
     return {
         "objective": plan.objective,
         "planned_objective": plan.objective_value,
@@ -201,7 +253,7 @@ def experiment_numbers(plan: MissionPlan, logs: FlightLogs) -> dict[str, Any]:
         "flown_whole_mission_energy_wh": sum(r["energy_wh"] for r in robots.values()),
         "flown_transit_energy_wh": sum(float(s.energy_wh[-1]) for s in transit.values()),
         "flown_completion_time_s": max((r["flight_time_s"] for r in robots.values()), default=0.0),
-        "bottleneck": bottleneck(planned, whole_time),
+        "bottleneck": bottleneck(longest_by, whole_time, "predicted time" if by_time else "cost"),
         "tasks_planned": logs.summary["tasks_planned"],
         "tasks_performed": logs.summary["tasks_performed"],
         "min_separation_m": logs.summary["min_separation_m"],

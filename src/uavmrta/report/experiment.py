@@ -32,11 +32,12 @@ from uavmrta.planning.planner import plan_mission
 from uavmrta.planning.problem import Objective
 from uavmrta.planning.solvers import DEFAULT_SOLVER
 from uavmrta.report import figures as fig
-from uavmrta.report.analysis import correlations, experiment_numbers, sequences
+from uavmrta.report.analysis import correlations, experiment_numbers, sequences, stop_services
 from uavmrta.report.html import metres, write_report
 from uavmrta.sim.dynamics import GustParams
 from uavmrta.sim.flight_logs import LOG_FILES, FlightLogs, read_flight_logs
 from uavmrta.sim.params import SimulationParams
+from uavmrta.sim.predict import predicted_plan
 from uavmrta.sim.simulator import simulate
 
 Stage = Callable[[str], None]
@@ -94,8 +95,10 @@ def run_experiments(
     logs: dict[str, FlightLogs] = {}
     for objective in OBJECTIVES:
         say(f"planning {objective}")
-        plan = plan_mission(
-            mission, objective=objective, solver=solver, seed=seed, cost_model=cost_model
+        plan = predicted_plan(
+            plan_mission(
+                mission, objective=objective, solver=solver, seed=seed, cost_model=cost_model
+            )
         )
         folder = make_folder(out / objective)
         plan.save(folder / "plan.json")
@@ -249,7 +252,10 @@ def draw_figures(
     """Return every figure of the report by name (matplotlib Figures, not yet saved)."""
     _, colours = fig.palette(mission)
     series = {objective: sequences(log) for objective, log in logs.items()}
-    whole = {objective: sequences(log, overheads=True) for objective, log in logs.items()}
+    whole = {
+        objective: sequences(log, overheads=True, service=stop_services(plans[objective]))
+        for objective, log in logs.items()
+    }
     drawn: dict[str, Any] = {
         "map": fig.mission_map(mission, {"MinSum": plans["minsum"], "MinMax": plans["minmax"]})
     }

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from uavmrta.files import write_text_atomic
+from uavmrta.report.analysis import NEAR_TIE
 
 PAGE_IMAGE_WIDTH_PX = 1200
 """The widest a figure is shown on the page (CSS px): the body's maximum width. A wider PNG is
@@ -53,12 +54,32 @@ def bottleneck_sentence(bottleneck: dict[str, Any]) -> str:
     """Return which robot the plan says is longest and which flew longest, in one sentence."""
     predicted = ", ".join(bottleneck["predicted_robots"])
     tied = " (tied)" if len(bottleneck["predicted_robots"]) > 1 else ""
-    verdict = "the plan was right" if bottleneck["agree"] else "the plan picked the wrong robot"
+    if bottleneck["agree"]:
+        verdict = "the plan was right"
+    elif bottleneck.get("near_tie"):
+        verdict = (
+            f"a near-tie: the plan gave {bottleneck['flown_robot']} "
+            f"{_value(bottleneck, bottleneck['flown_robot_planned'])}, within "
+            f"{100 * NEAR_TIE:g} % of the longest"
+        )
+    else:
+        verdict = "the plan picked the wrong robot"
     return (
-        f"MinMax bottleneck: the plan says {predicted}{tied} (cost {bottleneck['predicted_cost']:g}); "
+        f"MinMax bottleneck: the plan says {predicted}{tied} ({_basis(bottleneck)}); "
         f"{bottleneck['flown_robot']} flew longest ({bottleneck['flown_time_s']:.1f} s, whole "
         f"mission): {verdict}."
     )
+
+
+def _basis(bottleneck: dict[str, Any]) -> str:
+    """Return what the plan's pick rests on: its predicted time, or its cost."""
+    return _value(bottleneck, bottleneck["predicted_cost"])
+
+
+def _value(bottleneck: dict[str, Any], value: float) -> str:
+    if bottleneck.get("basis") == "predicted time":
+        return f"predicted {value:.1f} s"
+    return f"cost {value:g}"
 
 
 _SCOPE_NAMES = {

@@ -29,7 +29,7 @@ vertical bias shifts the take-off's end and the landing's height by a few metres
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -156,6 +156,14 @@ def predict_flight(
     return FlightPrediction(
         tuple(_predict_robot(mission, route, contours, p, clearance, dt) for route in routes)
     )
+
+
+def predicted_plan(plan: MissionPlan, params: SimulationParams | None = None) -> MissionPlan:
+    """Return a mission plan carrying its calm-air prediction (``predicted``, as the plan file
+    writes it); an instance plan, which has no map to fly, as it is."""
+    if plan.mission is None:
+        return plan
+    return replace(plan, predicted=predict_flight(plan, params).to_document())
 
 
 @dataclass(frozen=True)
