@@ -39,6 +39,11 @@ DEFAULT_CLIMB_SPEED_M_S = 2.0
 DEFAULT_DESCENT_SPEED_M_S = 1.0
 
 
+def lipo_cells(nominal_voltage_v: float) -> int:
+    """Return the LiPo cells in series of a pack: its nominal voltage over 3.7 V, rounded."""
+    return max(1, round(nominal_voltage_v / LIPO_CELL_NOMINAL_V))
+
+
 @dataclass(frozen=True)
 class Airframe:
     """Physical constants of one multirotor, SI units throughout.
@@ -92,6 +97,13 @@ class Airframe:
             the pack gives up is counted at it.
         battery_internal_resistance_ohm: the pack's ohmic resistance, Ohm: 3 cells of
             `LIPO_CELL_R0_OHM` in series; the I^2 R it dissipates is drawn from the pack too.
+        battery_reserve_fraction: share of the capacity a plan must leave in the pack at
+            landing, 0 <= f < 1. 0.2: PX4 warns of a low battery at 15 % (BAT_LOW_THR default
+            0.15; BAT_CRIT_THR 0.07, BAT_EMERGEN_THR 0.05, PX4 ``battery_params.c``) and notes
+            there that a lithium pack can be discharged only to about 10 % before its voltage
+            drops off; landing with 20 % keeps a plan 5 points above that warning, the margin
+            for the charge estimate's error (`uavmrta.sim.battery.VoltageMonitor`). Budgets in
+            energy are checked against `usable_energy_wh`.
     """
 
     mass_kg: float = 1.5
@@ -109,6 +121,7 @@ class Airframe:
     battery_capacity_wh: float = 3 * LIPO_CELL_NOMINAL_V * 5.0
     battery_nominal_voltage_v: float = 3 * LIPO_CELL_NOMINAL_V
     battery_internal_resistance_ohm: float = 3 * LIPO_CELL_R0_OHM
+    battery_reserve_fraction: float = 0.2
 
     def __post_init__(self) -> None:
         for name in (
@@ -146,6 +159,20 @@ class Airframe:
             )
         if self.max_tilt_rad >= math.pi / 2.0:
             raise ValueError(f"Airframe.max_tilt_rad must be < pi/2, got {self.max_tilt_rad}")
+        if not 0.0 <= self.battery_reserve_fraction < 1.0:
+            raise ValueError(
+                "Airframe.battery_reserve_fraction must be in [0, 1), got "
+                f"{self.battery_reserve_fraction}"
+            )
+        # Full thrust must at least hold the height at the tilt limit, W / cos(tilt), or the
+        # autopilot's own envelope (and every cruise near it) sinks.
+        needed = self.weight_n / math.cos(self.max_tilt_rad)
+        if self.max_thrust_n < needed * (1.0 - 1e-12):
+            raise ValueError(
+                f"the rotors' {self.max_thrust_n:.3g} N cannot hold the {self.mass_kg:g} kg "
+                f"airframe level at its {math.degrees(self.max_tilt_rad):.3g} deg tilt limit "
+                f"(needs {needed:.3g} N)"
+            )
 
     @property
     def weight_n(self) -> float:
@@ -170,6 +197,21 @@ class Airframe:
         """
         v = abs(airspeed_m_s)
         return self.linear_drag_kg_s * v + self.quadratic_drag_kg_m * v * v
+
+    @property
+    def max_thrust_n(self) -> float:
+        """Return the rotors' full thrust, N: m (g + max_vertical_accel_m_s2)."""
+        return self.mass_kg * (STANDARD_GRAVITY_M_S2 + self.max_vertical_accel_m_s2)
+
+    @property
+    def usable_energy_wh(self) -> float:
+        """Return the energy a plan may use, Wh: the capacity less the landing reserve."""
+        return self.battery_capacity_wh * (1.0 - self.battery_reserve_fraction)
+
+    @property
+    def battery_cells(self) -> int:
+        """Return the pack's LiPo cells in series (`lipo_cells` of its nominal voltage)."""
+        return lipo_cells(self.battery_nominal_voltage_v)
 
     @property
     def disc_area_m2(self) -> float:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.resources
+import math
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,14 @@ from numpy.typing import NDArray
 from pydantic import ValidationError
 
 from uavmrta.errors import MissionError
+from uavmrta.mission.airframe import (
+    DEFAULT_INSPECTION_SPEED_M_S,
+    F450_CLASS,
+    LIPO_CELL_R0_OHM,
+    STANDARD_GRAVITY_M_S2,
+    Airframe,
+    lipo_cells,
+)
 from uavmrta.mission.model import (
     CircleArea,
     GeoReference,
@@ -31,8 +40,11 @@ from uavmrta.mission.model import (
 )
 from uavmrta.mission.schema import (
     MAX_MAP_CELLS,
+    UNION_TAGS,
     CellsObstacle,
     CircleObstacle,
+    EnergyBudgetSpec,
+    FleetSpec,
     MapSpec,
     MissionSpec,
     RectangleObstacle,
@@ -220,8 +232,8 @@ def _item_name(path: Sequence[str | int], data: Any) -> str:
         else:
             if isinstance(node, dict) and part in node:
                 node = node[part]
-            elif part in ("circle", "rectangle", "cells") and isinstance(node, dict):
-                continue  # the union tag of an obstacle, not a key
+            elif part in UNION_TAGS:
+                continue  # the union tag of an obstacle or a budget, not a key
             else:
                 node = None
             text += f".{part}" if text else str(part)
@@ -331,16 +343,15 @@ def build_mission(
         )
         for n in order
     )
-    robots = tuple(
-        Robot(r.id, tuple(r.sensors), r.budget, r.speed, r.cost_factor, tuple(r.no_fly))
-        for r in spec.robots
-    )
+    robots = tuple(_robot(spec, n, fail) for n in range(len(spec.robots)))
     locations = {f"sites[{m}]": lines.where(["sites", n]) for m, n in enumerate(order)}
     locations.update({f"robots[{n}]": lines.where(["robots", n]) for n in range(len(robots))})
     document = spec.model_dump(mode="json", exclude_none=True)
     document["map"]["rows"] = grid.rows_text()
     document["map"].pop("image", None)
     document["map"]["size"] = [nx, ny]
+    for entry, robot in zip(document["robots"], robots, strict=True):
+        entry["speed"] = robot.speed  # a fleet's speed written out: the robot's own from now on
     # In the schema's order, so that a mission read back from a plan writes the same bytes.
     document["map"] = {k: document["map"][k] for k in MapSpec.model_fields if k in document["map"]}
     return Mission(
@@ -358,6 +369,152 @@ def build_mission(
         sha256=sha256,
         locations=locations,
     )
+
+
+def _robot(spec: MissionSpec, n: int, fail: Any) -> Robot:
+    """Return robot n of a spec with the fleet's defaults under its own keys, key by key."""
+    r = spec.robots[n]
+    fleet = spec.fleet if spec.fleet is not None else FleetSpec()
+    speed = r.speed
+    if "speed" not in r.model_fields_set and fleet.speed is not None:
+        speed = fleet.speed
+    inspection = _first(r.inspection_speed, fleet.inspection_speed)
+    altitude = _first(r.altitude, fleet.altitude)
+    airframe = _airframe(spec, n, fail)
+    budget: float | None = None
+    energy_wh: float | None = None
+    if isinstance(r.budget, EnergyBudgetSpec):
+        energy_wh = _energy_budget_wh(r.budget, airframe, fail, ["robots", n, "budget"])
+    else:
+        budget = r.budget
+    return Robot(
+        r.id,
+        tuple(r.sensors),
+        budget,
+        speed,
+        r.cost_factor,
+        tuple(r.no_fly),
+        airframe=airframe,
+        inspection_speed=DEFAULT_INSPECTION_SPEED_M_S if inspection is None else inspection,
+        altitude=altitude,
+        energy_budget_wh=energy_wh,
+    )
+
+
+def _first(*values: float | None) -> float | None:
+    return next((v for v in values if v is not None), None)
+
+
+#: The mission's airframe keys and the `Airframe` fields they set (the same unit).
+_AIRFRAME_FIELDS = {
+    "mass_kg": "mass_kg",
+    "rotors": "rotor_count",
+    "rotor_diameter_m": "rotor_diameter_m",
+    "frontal_area_m2": "frontal_area_drag_m2",
+    "rotor_drag_per_s": "rotor_drag_per_s",
+    "figure_of_merit": "figure_of_merit",
+    "induced_power_factor": "induced_power_factor",
+    "drivetrain_efficiency": "drivetrain_efficiency",
+}
+
+_CAPACITY_KEYS = ("capacity_wh", "capacity_mah")
+
+
+def _airframe(spec: MissionSpec, n: int, fail: Any) -> Airframe:
+    """Return robot n's airframe: its own keys over the fleet's over the default's.
+
+    Each merged key remembers the item path it was written at, so that an error names the
+    robot's key or the fleet's, whichever the value came from.
+    """
+    own = spec.robots[n].airframe
+    fleet = spec.fleet.airframe if spec.fleet is not None else None
+    keys: dict[str, tuple[Any, list[str | int]]] = {}
+    battery: dict[str, tuple[Any, list[str | int]]] = {}
+    for block, where in ((fleet, ["fleet", "airframe"]), (own, ["robots", n, "airframe"])):
+        if block is None:
+            continue
+        for key, value in block.model_dump(exclude_none=True).items():
+            if key != "battery":
+                keys[key] = (value, [*where, key])
+        pack = block.battery.model_dump(exclude_none=True) if block.battery is not None else {}
+        if any(key in pack for key in _CAPACITY_KEYS):  # one key in two units
+            for key in _CAPACITY_KEYS:
+                battery.pop(key, None)
+        battery.update({key: (value, [*where, "battery", key]) for key, value in pack.items()})
+    if not keys and not battery:
+        return F450_CLASS
+    fields: dict[str, Any] = {
+        field: keys[key][0] for key, field in _AIRFRAME_FIELDS.items() if key in keys
+    }
+    if "max_tilt_deg" in keys:
+        fields["max_tilt_rad"] = math.radians(keys["max_tilt_deg"][0])
+    mass = fields.get("mass_kg", F450_CLASS.mass_kg)
+    if "max_thrust_n" in keys:
+        thrust, where = keys["max_thrust_n"]
+        weight = mass * STANDARD_GRAVITY_M_S2
+        if thrust <= weight:
+            raise fail(
+                f"{thrust:g} N of thrust cannot lift the {mass:g} kg airframe "
+                f"(its weight is {weight:.3g} N)",
+                where,
+            )
+        fields["max_vertical_accel_m_s2"] = thrust / mass - STANDARD_GRAVITY_M_S2
+    fields.update(_battery_fields(battery, fail))
+    try:
+        return Airframe(**{**_default_fields(), **fields})
+    except ValueError as exc:
+        where = ["robots", n, "airframe"] if own is not None else ["fleet", "airframe"]
+        raise fail(str(exc), where) from None
+
+
+def _default_fields() -> dict[str, Any]:
+    return {name: getattr(F450_CLASS, name) for name in Airframe.__dataclass_fields__}
+
+
+def _battery_fields(battery: dict[str, tuple[Any, list[str | int]]], fail: Any) -> dict[str, Any]:
+    """Return the `Airframe` battery fields of a merged battery block."""
+    value = {key: v for key, (v, _) in battery.items()}
+    fields: dict[str, Any] = {}
+    voltage = value.get("voltage_v")
+    if voltage is not None:
+        fields["battery_nominal_voltage_v"] = voltage
+        # Unless given, 5 mOhm per LiPo cell of that voltage (3.7 V each).
+        fields["battery_internal_resistance_ohm"] = lipo_cells(voltage) * LIPO_CELL_R0_OHM
+    if "internal_resistance_ohm" in value:
+        fields["battery_internal_resistance_ohm"] = value["internal_resistance_ohm"]
+    if "capacity_wh" in value:
+        fields["battery_capacity_wh"] = value["capacity_wh"]
+    if "capacity_mah" in value:
+        if voltage is None:
+            raise fail(
+                "a capacity in mAh needs the pack's 'voltage_v' (here or in the fleet's battery)",
+                battery["capacity_mah"][1],
+            )
+        fields["battery_capacity_wh"] = value["capacity_mah"] / 1000.0 * voltage
+    if "reserve_percent" in value:
+        fields["battery_reserve_fraction"] = value["reserve_percent"] / 100.0
+    return fields
+
+
+def _energy_budget_wh(
+    budget: EnergyBudgetSpec, airframe: Airframe, fail: Any, where: list[str | int]
+) -> float:
+    """Return a budget in energy, Wh, after checking it fits the pack's usable energy."""
+    capacity, usable = airframe.battery_capacity_wh, airframe.usable_energy_wh
+    reserve = 100.0 * airframe.battery_reserve_fraction
+    if budget.energy_wh is not None:
+        energy, given = budget.energy_wh, f"{budget.energy_wh:g} Wh"
+    else:
+        assert budget.battery_percent is not None  # the schema requires one of the two
+        energy = budget.battery_percent / 100.0 * capacity
+        given = f"{budget.battery_percent:g} % of the {capacity:.4g} Wh pack ({energy:.4g} Wh)"
+    if energy > usable * (1.0 + 1e-12):
+        raise fail(
+            f"{given} exceeds the pack's usable {usable:.4g} Wh "
+            f"({capacity:.4g} Wh less its {reserve:g} % landing reserve)",
+            where,
+        )
+    return energy
 
 
 def _unknown(name: str, known: Iterable[str]) -> str:

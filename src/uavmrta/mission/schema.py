@@ -199,15 +199,139 @@ class SiteSpec(_Strict):
     )
 
 
+class BatterySpec(_Strict):
+    """A robot's pack: its capacity (in Wh, or in mAh at ``voltage_v``) and its losses.
+
+    Each key given overrides the fleet's; ``capacity_wh`` and ``capacity_mah`` are one key in
+    two units, so a robot's ``capacity_mah`` replaces the fleet's ``capacity_wh``.
+    """
+
+    capacity_wh: float | None = Field(
+        None, gt=0, le=100_000, description="Nominal energy, Wh (default 55.5, a 3S 5000 mAh)."
+    )
+    capacity_mah: float | None = Field(
+        None, gt=0, le=10_000_000, description="Rated charge, mAh (times voltage_v: the energy)."
+    )
+    voltage_v: float | None = Field(
+        None, gt=0, le=1000, description="Nominal voltage, V (default 11.1, 3 LiPo cells)."
+    )
+    internal_resistance_ohm: float | None = Field(
+        None, ge=0, le=10, description="Pack resistance, Ohm (default 5 mOhm per 3.7 V cell)."
+    )
+    reserve_percent: float | None = Field(
+        None, ge=0, lt=100, description="Capacity to keep at landing, % (default 20)."
+    )
+
+    @model_validator(mode="after")
+    def _one_capacity(self) -> BatterySpec:
+        if self.capacity_wh is not None and self.capacity_mah is not None:
+            raise ValueError("give the capacity as 'capacity_wh' or as 'capacity_mah', not both")
+        return self
+
+
+class AirframeSpec(_Strict):
+    """A robot's physical constants (`uavmrta.mission.airframe.Airframe`); every key optional.
+
+    A key left out takes the fleet's value, or else the default F450-class quadrotor's.
+    """
+
+    mass_kg: float | None = Field(None, gt=0, le=1000, description="Take-off mass, kg (1.5).")
+    rotors: int | None = Field(None, ge=1, le=64, description="Number of rotors (4).")
+    rotor_diameter_m: float | None = Field(
+        None, gt=0, le=20, description="Propeller diameter, m (0.254, 10-inch props)."
+    )
+    frontal_area_m2: float | None = Field(
+        None, ge=0, le=100, description="Equivalent flat-plate drag area S_FP, m^2 (0.015)."
+    )
+    rotor_drag_per_s: float | None = Field(
+        None, ge=0, le=100, description="Mass-normalised linear rotor drag k_r, 1/s (0.32)."
+    )
+    figure_of_merit: float | None = Field(
+        None, gt=0, le=1, description="Hover figure of merit of a rotor (0.6)."
+    )
+    induced_power_factor: float | None = Field(
+        None, ge=1, le=3, description="kappa, induced power over momentum theory's (1.1)."
+    )
+    drivetrain_efficiency: float | None = Field(
+        None, gt=0, le=1, description="Shaft power over electrical power, motors and ESCs (0.8)."
+    )
+    max_tilt_deg: float | None = Field(
+        None, gt=0, lt=90, description="Largest roll or pitch, deg (30)."
+    )
+    max_thrust_n: float | None = Field(
+        None, gt=0, le=100_000, description="Full thrust of all rotors, N (2 x the weight)."
+    )
+    battery: BatterySpec | None = None
+
+
+class EnergyBudgetSpec(_Strict):
+    """A budget in energy: Wh drawn from the pack, or a share of its capacity (one key)."""
+
+    energy_wh: float | None = Field(None, gt=0, le=100_000, description="Energy, Wh.")
+    battery_percent: float | None = Field(
+        None, gt=0, le=100, description="Share of the pack's capacity, %."
+    )
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> EnergyBudgetSpec:
+        if (self.energy_wh is None) == (self.battery_percent is None):
+            raise ValueError("give exactly one of 'energy_wh' and 'battery_percent'")
+        return self
+
+
+def _budget_kind(value: object) -> str:
+    """Tell a budget in energy (a mapping) from one in cost units, so errors name one kind."""
+    return "energy" if isinstance(value, dict | EnergyBudgetSpec) else "cost"
+
+
+Budget = Annotated[
+    Annotated[Annotated[float, Field(gt=0, le=1e12)], Tag("cost")]
+    | Annotated[EnergyBudgetSpec, Tag("energy")],
+    Discriminator(_budget_kind),
+]
+
+#: Union tags of the schema: steps of an error's path that are no key of the file.
+UNION_TAGS = frozenset({"circle", "rectangle", "cells", "cost", "energy"})
+
+
+class FleetSpec(_Strict):
+    """Defaults for every robot; a robot's own key overrides one, key by key."""
+
+    airframe: AirframeSpec | None = None
+    speed: float | None = Field(None, gt=0, le=100, description="Cruise ground speed, m/s (5).")
+    inspection_speed: float | None = Field(
+        None, gt=0, le=100, description="Speed along a site contour, m/s (2)."
+    )
+    altitude: float | None = Field(
+        None,
+        gt=0,
+        le=10000,
+        description="Flight level above the origin, m (default: map.georef.flight_altitude).",
+    )
+
+
 class RobotSpec(_Strict):
     """A robot r_k: its sensors M_k, budget B_k and what makes its elementary cost its own."""
 
     id: Identifier
     sensors: list[Identifier] = Field(min_length=1)
-    budget: float | None = Field(
-        None, gt=0, le=1e12, description="B_k in cost units; null: no limit."
+    budget: Budget | None = Field(
+        None,
+        description="B_k in cost units, or {energy_wh: Wh} or {battery_percent: %}; null: no "
+        "limit.",
     )
-    speed: float = Field(5.0, gt=0, le=100, description="Cruise ground speed, m/s.")
+    speed: float = Field(
+        5.0, gt=0, le=100, description="Cruise ground speed, m/s (default: the fleet's, or 5)."
+    )
+    inspection_speed: float | None = Field(
+        None, gt=0, le=100, description="Speed along a site contour, m/s (the fleet's, or 2)."
+    )
+    altitude: float | None = Field(
+        None, gt=0, le=10000, description="Flight level above the origin, m (the fleet's)."
+    )
+    airframe: AirframeSpec | None = Field(
+        None, description="Merged key by key over the fleet's airframe (battery too)."
+    )
     cost_factor: float = Field(
         1.0,
         gt=0,
@@ -228,6 +352,7 @@ class MissionSpec(_Strict):
     obstacles: list[Obstacle] = Field(default_factory=list)
     measurements: list[MeasurementSpec] = Field(min_length=1)
     sites: list[SiteSpec] = Field(min_length=2)
+    fleet: FleetSpec | None = None
     robots: list[RobotSpec] = Field(min_length=1)
     meta: dict[str, Any] | None = Field(
         None,
