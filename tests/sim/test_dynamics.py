@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -134,23 +135,29 @@ def test_gust_keeps_its_stationary_sigma() -> None:
 
 
 def _reference_step(dyn: MultirotorDynamics, cmd: AttitudeCommand, dt: float) -> None:
-    # The numpy form of the compiled step (calm air), on dyn's arrays in place.
-    af, g = dyn.airframe, STANDARD_GRAVITY_M_S2
-    alpha = 1.0 - math.exp(-dt / af.attitude_time_constant_s)
+    # The numpy form of the compiled step (calm air), on dyn's arrays in place, each UAV with
+    # its own airframe's constants.
+    def each(name: str) -> np.ndarray:
+        return np.array([getattr(af, name) for af in dyn.airframes])
+
+    g, tilt = STANDARD_GRAVITY_M_S2, each("max_tilt_rad")
+    alpha = 1.0 - np.exp(-dt / each("attitude_time_constant_s"))
     att = dyn.attitude
-    att[:, 0] += alpha * (np.clip(cmd.roll_rad, -af.max_tilt_rad, af.max_tilt_rad) - att[:, 0])
-    att[:, 1] += alpha * (np.clip(cmd.pitch_rad, -af.max_tilt_rad, af.max_tilt_rad) - att[:, 1])
-    rate = af.max_yaw_rate_rad_s * dt
+    att[:, 0] += alpha * (np.clip(cmd.roll_rad, -tilt, tilt) - att[:, 0])
+    att[:, 1] += alpha * (np.clip(cmd.pitch_rad, -tilt, tilt) - att[:, 1])
+    rate = each("max_yaw_rate_rad_s") * dt
     att[:, 2] = wrap_angle(
         att[:, 2] + np.clip(alpha * wrap_angle(cmd.yaw_rad - att[:, 2]), -rate, rate)
     )
     cr, sr, cp, sp = np.cos(att[:, 0]), np.sin(att[:, 0]), np.cos(att[:, 1]), np.sin(att[:, 1])
-    az = np.clip(cmd.vertical_accel_m_s2, -g, af.max_vertical_accel_m_s2)
-    thrust = np.minimum((g + az) / (cr * cp), g + af.max_vertical_accel_m_s2)
+    az_max = each("max_vertical_accel_m_s2")
+    az = np.clip(cmd.vertical_accel_m_s2, -g, az_max)
+    thrust = np.minimum((g + az) / (cr * cp), g + az_max)
     cy, sy = np.cos(att[:, 2]), np.sin(att[:, 2])
     direction = np.stack([cy * cr * sp + sy * sr, sy * cr * sp - cy * sr, cr * cp], axis=1)
     speed = np.linalg.norm(dyn.velocity, axis=1, keepdims=True)
-    drag = -(af.rotor_drag_per_s + af.quadratic_drag_kg_m / af.mass_kg * speed) * dyn.velocity
+    per_m = each("quadratic_drag_kg_m") / each("mass_kg")
+    drag = -(each("rotor_drag_per_s")[:, None] + per_m[:, None] * speed) * dyn.velocity
     accel = thrust[:, None] * direction + drag
     accel[:, 2] -= g
     on_ground = (dyn.position[:, 2] <= 0.0) & (accel[:, 2] <= 0.0)
@@ -167,8 +174,17 @@ def _reference_step(dyn: MultirotorDynamics, cmd: AttitudeCommand, dt: float) ->
 def test_compiled_step_matches_the_numpy_reference() -> None:
     rng = np.random.default_rng(8)
     start = np.array([[0.0, 0.0, 0.0], [5.0, 0.0, 10.0], [0.0, 5.0, 0.5], [9.0, 9.0, 3.0]])
-    fast = MultirotorDynamics(start, np.random.default_rng(0), gps=GpsNoiseParams.perfect())
-    ref = MultirotorDynamics(start, np.random.default_rng(0), gps=GpsNoiseParams.perfect())
+    # Four airframes: each UAV's own constants reach the compiled step.
+    airframes = [
+        F450_CLASS,
+        replace(F450_CLASS, mass_kg=2.5, frontal_area_drag_m2=0.03),
+        replace(F450_CLASS, max_tilt_rad=math.radians(20), attitude_time_constant_s=0.3),
+        replace(F450_CLASS, rotor_drag_per_s=0.5, max_vertical_accel_m_s2=4.0),
+    ]
+    fast, ref = (
+        MultirotorDynamics(start, np.random.default_rng(0), airframes, gps=GpsNoiseParams.perfect())
+        for _ in range(2)
+    )
     for _ in range(500):
         cmd = AttitudeCommand(
             *rng.uniform(-0.7, 0.7, (2, 4)), rng.uniform(-4.0, 4.0, 4), rng.uniform(-12, 6, 4)

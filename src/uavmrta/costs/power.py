@@ -38,6 +38,7 @@ here as `level_flight_power_w`, the published reference, but the simulator does 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -206,17 +207,34 @@ def hover_power_w(airframe: Airframe = F450_CLASS) -> float:
 
 
 class RotaryWingPower:
-    """Electrical propulsion power of N UAVs from their airspeed and thrust (the model above)."""
+    """Electrical propulsion power of N UAVs from their airspeed and thrust (the model above).
 
-    def __init__(self, airframe: Airframe = F450_CLASS) -> None:
-        """Create the model of ``airframe``'s rotors, drag and drivetrain."""
-        self.airframe = airframe
-        af = airframe
-        # The kernel's constants, once: `update` runs every step.
-        self._constants = (
-            af.mass_kg, af.disc_area_m2, af.induced_power_factor, profile_power_w(af),
-            af.linear_drag_kg_s, af.quadratic_drag_kg_m, af.weight_n, af.drivetrain_efficiency,
-        )  # fmt: skip
+    Each UAV may fly its own airframe: built from one airframe the model serves any number of
+    UAVs, from a sequence it serves that many, the i-th UAV with the i-th airframe.
+    """
+
+    def __init__(self, airframe: Airframe | Sequence[Airframe] = F450_CLASS) -> None:
+        """Create the model of the airframes' rotors, drag and drivetrain."""
+        self.airframes = (airframe,) if isinstance(airframe, Airframe) else tuple(airframe)
+        if not self.airframes:
+            raise ValueError("RotaryWingPower needs at least one airframe")
+        # The kernel's constants, once, one row per airframe: `update` runs every step.
+        self._constants = np.array(
+            [
+                (
+                    af.mass_kg,
+                    af.disc_area_m2,
+                    af.induced_power_factor,
+                    profile_power_w(af),
+                    af.linear_drag_kg_s,
+                    af.quadratic_drag_kg_m,
+                    af.weight_n,
+                    af.drivetrain_efficiency,
+                )
+                for af in self.airframes
+            ]
+        )
+        self._broadcast: dict[int, FloatArray] = {}
 
     def update(
         self,
@@ -236,7 +254,7 @@ class RotaryWingPower:
         """
         v, thrust, off = _inputs(velocity, specific_thrust, landed)
         power = np.empty(v.shape[0])
-        _power(v, thrust, off, *self._constants, power)
+        _power(v, thrust, off, self._rows(v.shape[0]), power)
         return power
 
     def update_numpy(
@@ -250,19 +268,36 @@ class RotaryWingPower:
         The reference the compiled `update` is tested against.
         """
         v, thrust, off = _inputs(velocity, specific_thrust, landed)
-        af = self.airframe
-        airspeed = np.linalg.norm(v, axis=1)
-        drag_power = np.array([af.drag_n(s) * s for s in airspeed.tolist()])
-        shaft = (
-            af.induced_power_factor
-            * ideal_induced_power_w(
-                np.hypot(v[:, 0], v[:, 1]), thrust * af.mass_kg, af.disc_area_m2
+        n = v.shape[0]
+        airframes = self.airframes * n if len(self.airframes) == 1 else self.airframes
+        self._rows(n)  # the same refusal as `update` for a count that fits no airframe
+        out = np.empty(n)
+        for i, af in enumerate(airframes):
+            airspeed = float(np.linalg.norm(v[i]))
+            shaft = (
+                af.induced_power_factor
+                * float(
+                    ideal_induced_power_w(
+                        math.hypot(v[i, 0], v[i, 1]), thrust[i] * af.mass_kg, af.disc_area_m2
+                    )
+                )
+                + profile_power_w(af)
+                + af.drag_n(airspeed) * airspeed
+                + af.weight_n * max(v[i, 2], 0.0)
             )
-            + profile_power_w(af)
-            + drag_power
-            + af.weight_n * np.maximum(v[:, 2], 0.0)
-        )
-        return np.asarray(np.where(off, 0.0, shaft / af.drivetrain_efficiency), dtype=float)
+            out[i] = 0.0 if off[i] else shaft / af.drivetrain_efficiency
+        return out
+
+    def _rows(self, n: int) -> FloatArray:
+        # One row of constants per UAV: the airframes' own, or the one airframe's repeated.
+        rows = self._constants
+        if rows.shape[0] == n:
+            return rows
+        if rows.shape[0] != 1:
+            raise ValueError(f"{rows.shape[0]} airframes for {n} UAVs")
+        if n not in self._broadcast:
+            self._broadcast[n] = np.ascontiguousarray(np.repeat(rows, n, axis=0))
+        return self._broadcast[n]
 
 
 def _inputs(
@@ -291,29 +326,26 @@ def _power(
     v: FloatArray,
     specific_thrust: FloatArray,
     landed: NDArray[np.bool_],
-    mass: float,
-    disc_area: float,
-    kappa: float,
-    profile: float,
-    linear_drag: float,
-    quadratic_drag: float,
-    weight: float,
-    efficiency: float,
+    constants: FloatArray,
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    # `RotaryWingPower.update_numpy` per UAV (see the module docstring).
-    rho_a2 = 2.0 * SEA_LEVEL_AIR_DENSITY_KG_M3 * disc_area
+    # `RotaryWingPower.update_numpy` per UAV (see the module docstring); ``constants[i]`` holds
+    # UAV i's mass, disc area, kappa, profile power, linear and quadratic drag, weight and
+    # drivetrain efficiency (`RotaryWingPower.__init__`).
     for i in range(v.shape[0]):
         if landed[i]:
             out[i] = 0.0
             continue
+        c = constants[i]
+        mass, kappa, profile, weight, efficiency = c[0], c[2], c[3], c[6], c[7]
+        rho_a2 = 2.0 * SEA_LEVEL_AIR_DENSITY_KG_M3 * c[1]
         vh = math.hypot(v[i, 0], v[i, 1])
         speed = math.sqrt(vh * vh + v[i, 2] * v[i, 2])
         t = max(specific_thrust[i] * mass, 0.0)
         v0_sq = max(t / rho_a2, 1e-12)
         inner = math.sqrt(1.0 + vh**4 / (4.0 * v0_sq**2)) - vh**2 / (2.0 * v0_sq)
         induced = t**1.5 / math.sqrt(rho_a2) * math.sqrt(max(inner, 0.0))
-        drag = (linear_drag + quadratic_drag * speed) * speed
+        drag = (c[4] + c[5] * speed) * speed
         out[i] = (
             kappa * induced + profile + drag * speed + weight * max(v[i, 2], 0.0)
         ) / efficiency

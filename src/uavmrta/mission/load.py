@@ -41,10 +41,10 @@ from uavmrta.mission.model import (
 from uavmrta.mission.schema import (
     MAX_MAP_CELLS,
     UNION_TAGS,
+    AirframeSpec,
     CellsObstacle,
     CircleObstacle,
     EnergyBudgetSpec,
-    FleetSpec,
     MapSpec,
     MissionSpec,
     RectangleObstacle,
@@ -374,12 +374,12 @@ def build_mission(
 def _robot(spec: MissionSpec, n: int, fail: Any) -> Robot:
     """Return robot n of a spec with the fleet's defaults under its own keys, key by key."""
     r = spec.robots[n]
-    fleet = spec.fleet if spec.fleet is not None else FleetSpec()
+    fleet = spec.fleet
     speed = r.speed
-    if "speed" not in r.model_fields_set and fleet.speed is not None:
+    if "speed" not in r.model_fields_set and fleet is not None and fleet.speed is not None:
         speed = fleet.speed
-    inspection = _first(r.inspection_speed, fleet.inspection_speed)
-    altitude = _first(r.altitude, fleet.altitude)
+    inspection = _first(r.inspection_speed, fleet.inspection_speed if fleet else None)
+    altitude = _first(r.altitude, fleet.altitude if fleet else None)
     airframe = _airframe(spec, n, fail)
     budget: float | None = None
     energy_wh: float | None = None
@@ -430,7 +430,11 @@ def _airframe(spec: MissionSpec, n: int, fail: Any) -> Airframe:
     fleet = spec.fleet.airframe if spec.fleet is not None else None
     keys: dict[str, tuple[Any, list[str | int]]] = {}
     battery: dict[str, tuple[Any, list[str | int]]] = {}
-    for block, where in ((fleet, ["fleet", "airframe"]), (own, ["robots", n, "airframe"])):
+    blocks: list[tuple[AirframeSpec | None, list[str | int]]] = [
+        (fleet, ["fleet", "airframe"]),
+        (own, ["robots", n, "airframe"]),
+    ]
+    for block, where in blocks:
         if block is None:
             continue
         for key, value in block.model_dump(exclude_none=True).items():
@@ -450,21 +454,23 @@ def _airframe(spec: MissionSpec, n: int, fail: Any) -> Airframe:
         fields["max_tilt_rad"] = math.radians(keys["max_tilt_deg"][0])
     mass = fields.get("mass_kg", F450_CLASS.mass_kg)
     if "max_thrust_n" in keys:
-        thrust, where = keys["max_thrust_n"]
+        thrust, thrust_item = keys["max_thrust_n"]
         weight = mass * STANDARD_GRAVITY_M_S2
         if thrust <= weight:
             raise fail(
                 f"{thrust:g} N of thrust cannot lift the {mass:g} kg airframe "
                 f"(its weight is {weight:.3g} N)",
-                where,
+                thrust_item,
             )
         fields["max_vertical_accel_m_s2"] = thrust / mass - STANDARD_GRAVITY_M_S2
     fields.update(_battery_fields(battery, fail))
     try:
         return Airframe(**{**_default_fields(), **fields})
     except ValueError as exc:
-        where = ["robots", n, "airframe"] if own is not None else ["fleet", "airframe"]
-        raise fail(str(exc), where) from None
+        item: list[str | int] = ["fleet", "airframe"]
+        if own is not None:
+            item = ["robots", n, "airframe"]
+        raise fail(str(exc), item) from None
 
 
 def _default_fields() -> dict[str, Any]:

@@ -37,8 +37,8 @@ class Battery:
         capacity_wh: ArrayLike,
         initial_soc_percent: ArrayLike = 100.0,
         efficiency: float = 1.0,
-        nominal_voltage_v: float = 11.1,
-        internal_resistance_ohm: float = 0.0,
+        nominal_voltage_v: ArrayLike = 11.1,
+        internal_resistance_ohm: ArrayLike = 0.0,
     ) -> None:
         """Create the packs.
 
@@ -49,10 +49,13 @@ class Battery:
             initial_soc_percent: state of charge at the start, %, scalar or (n,).
             efficiency: a further electrical efficiency in (0, 1] between the pack and the
                 load (1 when the load is already electrical power, as `RotaryWingPower`'s is).
-            nominal_voltage_v: the pack's open-circuit voltage V_oc, V.
-            internal_resistance_ohm: the pack's internal resistance R, Ohm (0: no losses).
+            nominal_voltage_v: the pack's open-circuit voltage V_oc, V, scalar or (n,).
+            internal_resistance_ohm: the pack's internal resistance R, Ohm (0: no losses),
+                scalar or (n,).
         """
         cap = np.broadcast_to(np.asarray(capacity_wh, dtype=float), (n,)).copy()
+        volts = np.broadcast_to(np.asarray(nominal_voltage_v, dtype=float), (n,)).copy()
+        ohms = np.broadcast_to(np.asarray(internal_resistance_ohm, dtype=float), (n,)).copy()
         soc0 = np.broadcast_to(np.asarray(initial_soc_percent, dtype=float), (n,)).copy()
         if np.any(cap <= 0.0):
             raise ValueError(f"battery capacity must be > 0 Wh, got {cap}")
@@ -60,13 +63,10 @@ class Battery:
             raise ValueError(f"initial state of charge must be in [0, 100] %, got {soc0}")
         if not 0.0 < efficiency <= 1.0:
             raise ValueError(f"efficiency must be in (0, 1], got {efficiency}")
-        if not nominal_voltage_v > 0.0 or internal_resistance_ohm < 0.0:
-            raise ValueError(
-                f"battery needs V_oc > 0 and R >= 0, got {nominal_voltage_v} V, "
-                f"{internal_resistance_ohm} Ohm"
-            )
-        self.nominal_voltage_v = nominal_voltage_v
-        self.internal_resistance_ohm = internal_resistance_ohm
+        if not (np.all(volts > 0.0) and np.all(ohms >= 0.0)):
+            raise ValueError(f"battery needs V_oc > 0 and R >= 0, got {volts} V, {ohms} Ohm")
+        self.nominal_voltage_v: FloatArray = volts
+        self.internal_resistance_ohm: FloatArray = ohms
         self.capacity_wh: FloatArray = cap
         self.efficiency = efficiency
         self._initial_wh = cap * soc0 / 100.0
@@ -112,22 +112,32 @@ class Battery:
         """Return the power the pack gives up, V_oc I, W, to deliver ``load_w`` at its terminals.
 
         A load beyond the pack's maximum, V_oc^2 / (4 R), draws that maximum's current V_oc / 2R.
+        A scalar load is drawn from every pack (a result of shape (N,), or () for one pack).
         """
         p = np.asarray(load_w, dtype=float)
+        shape = p.shape if p.ndim or self.capacity_wh.size > 1 else ()
+        p, v, r = np.broadcast_arrays(p, self.nominal_voltage_v, self.internal_resistance_ohm)
         out = np.empty(p.size)
         _drawn_power(
-            p.reshape(-1), 1.0, self.nominal_voltage_v, self.internal_resistance_ohm, 1.0, out
-        )
-        return out.reshape(p.shape)
+            np.ascontiguousarray(p).reshape(-1), 1.0, np.ascontiguousarray(v).reshape(-1),
+            np.ascontiguousarray(r).reshape(-1), 1.0, out,
+        )  # fmt: skip
+        return out.reshape(shape if shape == () else p.shape)
 
 
 @njit(cache=True)
 def _drawn_power(
-    load_w: FloatArray, efficiency: float, v: float, r: float, dt: float, out: FloatArray
+    load_w: FloatArray,
+    efficiency: float,
+    volts: FloatArray,
+    ohms: FloatArray,
+    dt: float,
+    out: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     # `Battery.drawn_power_w` of max(load, 0) / efficiency, times dt, per pack, in place.
     for i in range(load_w.shape[0]):
         p = max(load_w[i], 0.0) / efficiency
+        v, r = volts[i], ohms[i]
         if r == 0.0:
             out[i] = p * dt
         else:
@@ -168,21 +178,30 @@ class VoltageMonitor:
         self,
         n: int,
         rng: np.random.Generator,
-        cells: int = 3,
+        cells: ArrayLike = 3,
         r0_ohm_per_cell: float = LIPO_CELL_R0_OHM,
         r1_ohm_per_cell: float = 0.004,
         tau_s: float = 20.0,
         noise_v: float = 0.010,
+        r0_ohm: ArrayLike | None = None,
     ) -> None:
-        """Create the monitors of N packs (``cells`` LiPo cells in series each)."""
+        """Create the monitors of N packs of ``cells`` LiPo cells in series (scalar or (N,)).
+
+        ``r0_ohm`` is each pack's ohmic resistance (None: ``cells * r0_ohm_per_cell``): the
+        airframe's, so that the sag shown is that of the losses `Battery` counts.
+        """
         self.rng = rng
-        self.cells = cells
-        self.r0 = r0_ohm_per_cell * cells
-        self.r1 = r1_ohm_per_cell * cells
+        self.cells: FloatArray = np.broadcast_to(np.asarray(cells, dtype=float), (n,)).copy()
+        self.r0: FloatArray = (
+            self.cells * r0_ohm_per_cell
+            if r0_ohm is None
+            else np.broadcast_to(np.asarray(r0_ohm, dtype=float), (n,)).copy()
+        )
+        self.r1 = r1_ohm_per_cell * self.cells
         self.tau_s = tau_s
         self.noise_v = noise_v
         self.polarisation_v: FloatArray = np.zeros(n)
-        self.voltage_v: FloatArray = np.full(n, cells * LIPO_OCV_V[-1])
+        self.voltage_v: FloatArray = self.cells * LIPO_OCV_V[-1]
 
     def open_circuit_v(self, soc_percent: ArrayLike) -> FloatArray:
         """Return the pack's open-circuit voltage at a state of charge, V."""

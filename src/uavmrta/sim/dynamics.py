@@ -19,6 +19,7 @@ accelerates forward), a positive roll tilts it to the right (the UAV accelerates
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -307,7 +308,7 @@ class MultirotorDynamics:
         self,
         initial_position: ArrayLike,
         rng: np.random.Generator,
-        airframe: Airframe = F450_CLASS,
+        airframe: Airframe | Sequence[Airframe] = F450_CLASS,
         *,
         initial_yaw_rad: ArrayLike = 0.0,
         wind: GustParams | None = None,
@@ -319,7 +320,8 @@ class MultirotorDynamics:
         Args:
             initial_position: start positions, ENU m, shape (N, 3); z < 0 is clamped to 0.
             rng: the generator of every random draw (gusts, GPS noise); same seed, same run.
-            airframe: vehicle constants (mass, drag, limits); one airframe for the N UAVs.
+            airframe: vehicle constants (mass, drag, limits): one airframe for the N UAVs, or
+                a sequence of N, the i-th UAV's.
             initial_yaw_rad: start yaw, rad, scalar or (N,).
             wind: steady wind and gusts; None for calm air.
             gps: measurement noise; None for the u-blox M8-like defaults of `GpsNoiseParams`.
@@ -331,7 +333,10 @@ class MultirotorDynamics:
             raise ValueError(f"initial_position must have shape (N, 3), got {p.shape}")
         n = p.shape[0]
         p[:, 2] = np.maximum(p[:, 2], 0.0)
-        self.airframe = airframe
+        self.airframes = (airframe,) * n if isinstance(airframe, Airframe) else tuple(airframe)
+        if len(self.airframes) != n:
+            raise ValueError(f"{len(self.airframes)} airframes for {n} UAVs")
+        self._constants = _airframe_constants(self.airframes)
         self.n = n
         self.time_s = 0.0
         self._time_base_s, self._step_dt, self._steps = 0.0, 0.0, 0
@@ -362,7 +367,6 @@ class MultirotorDynamics:
         """
         if dt <= 0.0:
             raise ValueError(f"dt must be > 0 s, got {dt}")
-        af = self.airframe
         wind = self._wind.update(dt)
         # New arrays each step: callers may hold the previous ones.
         self.specific_thrust = np.empty(self.n)
@@ -377,12 +381,7 @@ class MultirotorDynamics:
             _per_uav(command.vertical_accel_m_s2, self.n),
             np.ascontiguousarray(wind),
             dt,
-            af.attitude_time_constant_s,
-            af.max_tilt_rad,
-            af.max_yaw_rate_rad_s,
-            af.max_vertical_accel_m_s2,
-            af.rotor_drag_per_s,
-            af.quadratic_drag_kg_m / af.mass_kg,
+            self._constants,
             self.specific_thrust,
             self.landed,
         )
@@ -412,6 +411,24 @@ class MultirotorDynamics:
         )
 
 
+def _airframe_constants(airframes: Sequence[Airframe]) -> FloatArray:
+    """Return the step kernel's constants, one row per UAV: attitude time constant, max tilt,
+    max yaw rate, max vertical acceleration, rotor drag k_r and quadratic drag over mass."""
+    return np.array(
+        [
+            (
+                af.attitude_time_constant_s,
+                af.max_tilt_rad,
+                af.max_yaw_rate_rad_s,
+                af.max_vertical_accel_m_s2,
+                af.rotor_drag_per_s,
+                af.quadratic_drag_kg_m / af.mass_kg,
+            )
+            for af in airframes
+        ]
+    ).reshape(-1, 6)
+
+
 def _per_uav(x: ArrayLike, n: int) -> FloatArray:
     a = np.asarray(x, dtype=float)
     return a if a.shape == (n,) else np.broadcast_to(a, (n,))
@@ -433,21 +450,19 @@ def _step(
     az_cmd: FloatArray,
     wind: FloatArray,
     dt: float,
-    attitude_time_constant_s: float,
-    max_tilt_rad: float,
-    max_yaw_rate_rad_s: float,
-    max_vertical_accel_m_s2: float,
-    rotor_drag_per_s: float,
-    quadratic_drag_per_m: float,
+    constants: FloatArray,
     specific_thrust: FloatArray,
     landed: BoolArray,
 ) -> None:  # pragma: no cover - compiled
     # `MultirotorDynamics.update`'s step for each UAV, in place; its comments say why.
+    # ``constants[i]``: UAV i's airframe, as `_airframe_constants` lays it out.
     g = STANDARD_GRAVITY_M_S2
-    alpha = 1.0 - math.exp(-dt / attitude_time_constant_s)
-    tilt = max_tilt_rad
-    max_yaw_step = max_yaw_rate_rad_s * dt
     for i in range(pos.shape[0]):
+        alpha = 1.0 - math.exp(-dt / constants[i, 0])
+        tilt = constants[i, 1]
+        max_yaw_step = constants[i, 2] * dt
+        max_vertical_accel_m_s2 = constants[i, 3]
+        rotor_drag_per_s, quadratic_drag_per_m = constants[i, 4], constants[i, 5]
         # Attitude: exact first-order lag toward the (clipped) command; yaw also rate-limited.
         att[i, 0] += alpha * (min(max(roll_cmd[i], -tilt), tilt) - att[i, 0])
         att[i, 1] += alpha * (min(max(pitch_cmd[i], -tilt), tilt) - att[i, 1])

@@ -83,6 +83,8 @@ class MissionState:
             with which tunables, from which ENU origin.
         contours: the flown contour of each site of the routes, by site index.
         clearance_m: the clearance from blocked cells of a re-shortcut transit, m.
+        inspection_speed_m_s: each UAV's speed along a contour, its robot's
+            `Robot.inspection_speed`, m/s, (N,).
         legs, events: what the transitions recorded, in order.
         remote_sites: sites that UAVs flown elsewhere hold: site index -> (`Phase`, robot index)
             (`Neighbours.sites`).
@@ -146,6 +148,9 @@ class MissionState:
         self.last = np.zeros(n, dtype=bool)
         self.has_stop = np.zeros(n, dtype=bool)
         self.hold_radius = np.zeros(n)
+        self.inspection_speed_m_s = np.array(
+            [mission.robots[r.robot].inspection_speed for r in routes], dtype=float
+        )
         for i in range(n):
             self._refresh(i)
 
@@ -207,7 +212,7 @@ class MissionState:
         p = self.params
         _setpoints(
             self.phase, position, yaw, self.goal, self.ref, self.coefficients, self.beta,
-            self.turned, p.descent_speed_m_s, p.inspection_speed_m_s, dt, target, yaw_setpoint,
+            self.turned, p.descent_speed_m_s, self.inspection_speed_m_s, dt, target, yaw_setpoint,
             feed_forward,
         )  # fmt: skip
 
@@ -482,7 +487,7 @@ def _setpoints(
     beta: FloatArray,
     turned: FloatArray,
     descent_speed_m_s: float,
-    inspection_speed_m_s: float,
+    inspection_speed_m_s: FloatArray,
     dt: float,
     target: FloatArray,
     yaw_setpoint: FloatArray,
@@ -508,7 +513,7 @@ def _setpoints(
             if ph == 3:
                 # The contour point moves on at the inspection speed; its velocity is fed
                 # forward so the position loop tracks the curve instead of lagging behind it.
-                rate = inspection_speed_m_s / max(d, 0.5)
+                rate = inspection_speed_m_s[i] / max(d, 0.5)
                 b += rate * dt
                 beta[i] = b
                 turned[i] += rate * dt

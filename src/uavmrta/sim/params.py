@@ -10,12 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from uavmrta.costs.clearance import DEFAULT_CONTOUR_CLEARANCE_M
-from uavmrta.mission.airframe import (
-    DEFAULT_DESCENT_SPEED_M_S,
-    DEFAULT_INSPECTION_SPEED_M_S,
-    F450_CLASS,
-    Airframe,
-)
+from uavmrta.mission.airframe import DEFAULT_DESCENT_SPEED_M_S
 from uavmrta.sim.avoidance import DEFAULT_REPULSIVE_SPEED_M_S, DEFAULT_SAFETY_DISTANCE_M
 from uavmrta.sim.control import ControllerGains
 from uavmrta.sim.dynamics import GpsNoiseParams
@@ -25,6 +20,10 @@ from uavmrta.sim.dynamics import GpsNoiseParams
 class SimulationParams:
     """Tunables of the batch simulator, SI units.
 
+    What belongs to a vehicle is not here but in the mission, its one source: each UAV flies
+    its robot's airframe (`Robot.airframe`: mass, rotors, drag, limits, battery), cruise and
+    inspection speeds and altitude, the same values the planner's flight costs read.
+
     Attributes:
         sample_rate_hz: rate of the recorded time series, Hz.
         waypoint_acceptance_m: horizontal distance at which a transit waypoint counts as
@@ -33,7 +32,6 @@ class SimulationParams:
         arrival_tolerance_m: distance to a contour entry point or to the pad (horizontal) at
             which the UAV counts as there, m.
         altitude_tolerance_m: height error at which the take-off is over, m.
-        inspection_speed_m_s: speed along a site contour while inspecting, m/s.
         descent_speed_m_s: landing descent rate, m/s (the target stays this far below the
             measured height, so GPS height bias cannot leave the UAV hovering above the pad).
         safety_distance_m: the avoidance D-bar, m; also the least pad spacing at the depot.
@@ -41,7 +39,6 @@ class SimulationParams:
         clearance_m: waypoint shortcut clearance from blocked cells, m (None: route default).
         contour_clearance_m: least distance of a flown inspection contour from blocked cells,
             m; a site contour closer to a wall is shrunk to fit (`inspection_contour`).
-        airframe: the vehicle constants.
         gains: the controller's gains; the cruise speed is replaced per robot by its speed.
         gps: GPS noise (None: u-blox M8-like defaults).
     """
@@ -50,12 +47,10 @@ class SimulationParams:
     waypoint_acceptance_m: float = 3.0
     arrival_tolerance_m: float = 1.0
     altitude_tolerance_m: float = 1.0
-    inspection_speed_m_s: float = DEFAULT_INSPECTION_SPEED_M_S
     descent_speed_m_s: float = DEFAULT_DESCENT_SPEED_M_S
     safety_distance_m: float = DEFAULT_SAFETY_DISTANCE_M
     repulsive_speed_m_s: float = DEFAULT_REPULSIVE_SPEED_M_S
     clearance_m: float | None = None
     contour_clearance_m: float = DEFAULT_CONTOUR_CLEARANCE_M
-    airframe: Airframe = F450_CLASS
     gains: ControllerGains = field(default_factory=ControllerGains)
     gps: GpsNoiseParams | None = None

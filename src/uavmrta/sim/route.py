@@ -128,7 +128,7 @@ class RobotRoute:
     Attributes:
         robot: robot index k; robot_id its id.
         pad: take-off and landing point (east, north), m.
-        altitude_m: flight height above the ground, m.
+        altitude_m: flight height above the ground, m (`flight_altitude_m`: the robot's own).
         legs: the legs in order, the last one returning to the pad.
         stops: per stop (site index, task indices, measurement ids); stop n ends leg n.
     """
@@ -139,6 +139,12 @@ class RobotRoute:
     altitude_m: float
     legs: tuple[RouteLeg, ...]
     stops: tuple[tuple[int, tuple[int, ...], tuple[str, ...]], ...]
+
+
+def flight_altitude_m(mission: Mission, robot: int) -> float:
+    """Return the height robot k flies at, m: its own altitude, else the mission's level."""
+    altitude = mission.robots[robot].altitude
+    return mission.georef.flight_altitude if altitude is None else altitude
 
 
 def robot_routes(
@@ -183,7 +189,7 @@ def robot_routes(
                 robot=entry.index,
                 robot_id=entry.id,
                 pad=np.asarray(pad, dtype=float),
-                altitude_m=mission.georef.flight_altitude,
+                altitude_m=flight_altitude_m(mission, entry.index),
                 legs=tuple(legs),
                 stops=stops,
             )

@@ -139,10 +139,12 @@ class FlightCore:
         n = self.n = len(routes)
         start = np.array([[*r.pad, 0.0] for r in routes]).reshape(n, 3)
         first_yaw = [_bearing(r.legs[0].waypoints[0], r.legs[0].waypoints[-1]) for r in routes]
+        # Each UAV flies its robot's airframe: the mission is the one source of vehicle constants.
+        airframes = [mission.robots[r.robot].airframe for r in routes]
         self.dynamics = MultirotorDynamics(
             start,
             rng,
-            p.airframe,
+            airframes,
             initial_yaw_rad=first_yaw,
             wind=wind,
             gps=p.gps,
@@ -156,16 +158,20 @@ class FlightCore:
             (np.array(idx), CascadedController(len(idx), _with_speed(p.gains, speed)))
             for speed, idx in groups.items()
         ]
-        af = p.airframe
-        self._power_model = RotaryWingPower(af)
+        self._power_model = RotaryWingPower(airframes)
         self.battery = Battery(
             n,
-            af.battery_capacity_wh,
-            nominal_voltage_v=af.battery_nominal_voltage_v,
-            internal_resistance_ohm=af.battery_internal_resistance_ohm,
+            [af.battery_capacity_wh for af in airframes],
+            nominal_voltage_v=[af.battery_nominal_voltage_v for af in airframes],
+            internal_resistance_ohm=[af.battery_internal_resistance_ohm for af in airframes],
         )
         # Its own stream, so that adding the monitor leaves the flight's random draws unchanged.
-        self.monitor = VoltageMonitor(n, rng.spawn(1)[0])
+        self.monitor = VoltageMonitor(
+            n,
+            rng.spawn(1)[0],
+            cells=[af.battery_cells for af in airframes],
+            r0_ohm=[af.battery_internal_resistance_ohm for af in airframes],
+        )
         self._obstacles = np.array(
             [[o.east, o.north, o.radius] for o in mission.obstacle_circles]
         ).reshape(-1, 3)
@@ -546,10 +552,11 @@ def _count_blocked(
 
 
 def _estimated_duration(route: RobotRoute, mission: Mission, p: SimulationParams) -> float:
-    speed = mission.robots[route.robot].speed
+    robot = mission.robots[route.robot]
+    speed = robot.speed
     length = sum(
         float(np.linalg.norm(np.diff(leg.waypoints, axis=0), axis=1).sum()) for leg in route.legs
     )
     turns = sum(2.0 * math.pi * mission.sites[s[0]].radius for s in route.stops)
     climb = 2.0 * route.altitude_m / min(p.gains.max_speed_z_m_s, p.descent_speed_m_s)
-    return length / speed + turns / p.inspection_speed_m_s + climb
+    return length / speed + turns / robot.inspection_speed + climb
