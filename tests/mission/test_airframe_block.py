@@ -224,3 +224,15 @@ def test_the_airframe_refuses_a_reserve_outside_zero_to_one():
     with pytest.raises(ValueError, match="battery_reserve_fraction"):
         Airframe(battery_reserve_fraction=1.0)
     assert Airframe(battery_reserve_fraction=0.0).usable_energy_wh == F450_CLASS.battery_capacity_wh
+
+
+def test_validate_shows_a_budget_in_energy(tmp_path: Path, monkeypatch, capsys):
+    from helpers import run_cli
+
+    path = tmp_path / "m.yaml"
+    path.write_text(
+        BASE.replace("FLEET\n", "").replace("ROBOT_1\n", "    budget: {battery_percent: 50}\n")
+    )
+    code, out, _ = run_cli(monkeypatch, capsys, "validate", str(path))
+    assert code == 0
+    assert "r1: sensors m1; budget 27.75 Wh" in out

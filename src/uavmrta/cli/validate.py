@@ -39,6 +39,8 @@ def validate(mission: str | None) -> None:
             (reach[i] for i in range(1, problem.num_sites) if math.isfinite(reach[i])), default=0
         )
         budget = "none" if robot.budget is None else f"{robot.budget:g}"
+        if robot.energy_budget_wh is not None:
+            budget = f"{robot.energy_budget_wh:.4g} Wh"
         out.print(
             f"  {robot.id}: sensors {', '.join(robot.sensors)}; budget {budget}; farthest site {far:g}"
         )

@@ -114,7 +114,9 @@ class Robot:
             flight costs and the simulator's dynamics and power share.
         altitude: its flight level above the origin, m (None: the mission's flight_altitude).
         energy_budget_wh: a budget given in energy (``energy_wh``, or ``battery_percent`` of the
-            pack's usable energy), Wh; None when the budget is in cost units or there is none.
+            pack's capacity, as a flight controller's battery percentage counts), Wh, never
+            above `Airframe.usable_energy_wh`; None when the budget is in cost units or there
+            is none (``budget`` is None when this is set).
     """
 
     id: str
