@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from uavmrta.costs.flight import FlightCosts, flight_costs
-from uavmrta.errors import PlanError
+from uavmrta.errors import MissionError, PlanError
 from uavmrta.planning.checker import check_plan
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.planning.mission_problem import problem_from_mission
@@ -164,3 +164,25 @@ def test_an_energy_budget_converts_at_the_robots_rate(laugui) -> None:
     minmax, _ = problem_from_mission(mission, objective="minmax", cost_model="flight")
     # Under MinMax a stop is priced by time; the budget takes the dearest rate (conservative).
     assert minmax.budget[2] <= 4.0 / rate + 1e-9
+
+
+def _with_battery(mission, capacity_wh: float):
+    robots = tuple(
+        replace(r, airframe=replace(r.airframe, battery_capacity_wh=capacity_wh))
+        for r in mission.robots
+    )
+    return replace(mission, robots=robots)
+
+
+def test_flight_costs_bind_every_robot_to_its_usable_battery(laugui) -> None:
+    mission = _with_battery(laugui, 20.0)
+    problem, _ = problem_from_mission(mission, objective="minsum", cost_model="flight")
+    usable = 20.0 * (1 - mission.robots[0].airframe.battery_reserve_fraction)
+    rate = flight_costs(mission).transit_energy_wh_per_unit[0]
+    assert problem.budget[0] == pytest.approx(usable / rate)
+    # 1.6 Wh does not cover a take-off, a landing and one stop: nothing is possible.
+    tiny = _with_battery(laugui, 2.0)
+    with pytest.raises(MissionError, match="no robot can perform task"):
+        problem_from_mission(tiny, objective="minsum", cost_model="flight")
+    # The paper's model prices transit only and assumes no battery.
+    assert plan_mission(tiny, objective="minsum").objective_value == 68

@@ -67,23 +67,29 @@ def problem_from_mission(
 
 
 def _budget(mission: Mission, k: int, flight: FlightCosts | None, objective: Objective) -> float:
-    """Return robot k's budget B_k in cost units (inf: none).
+    """Return robot k's budget B_k in cost units (inf: none): the least of its budget in cost
+    units, its budget in energy, and under ``--costs flight`` its battery's usable energy
+    (capacity less the landing reserve), which every real flight is bound by.
 
-    A budget given in energy is converted at the robot's own rate. Under ``--costs flight`` the
-    rate is the least cost per Wh of any part of its flight (transit at cruise, a stop, the
-    take-off and landing), so a plan within the cost budget is within the energy budget; under
-    MinSum every part has the same rate and the conversion is exact. Under ``--costs transit``
-    only transit is priced, and the budget is the transit that uses that energy.
+    Energy is converted at the robot's own rate. Under ``--costs flight`` the rate is the least
+    cost per Wh of any part of its flight (transit at cruise, a stop, the take-off and landing),
+    so a plan within the cost budget is within the energy budget; under MinSum every part has
+    the same rate and the conversion is exact. Under ``--costs transit`` only transit is priced,
+    so the budget is the transit that uses that energy, and the battery is not assumed.
     """
     robot = mission.robots[k]
-    if robot.energy_budget_wh is None:
-        return np.inf if robot.budget is None else float(robot.budget)
+    limits = [] if robot.budget is None else [float(robot.budget)]
+    energy = [] if robot.energy_budget_wh is None else [float(robot.energy_budget_wh)]
+    if flight is not None:
+        energy.append(robot.airframe.usable_energy_wh)
+    if not energy:
+        return min(limits, default=np.inf)
     costs = flight_costs(mission) if flight is None else flight
     rate = 1.0 / float(costs.transit_energy_wh_per_unit[k])
     if flight is not None:
         service = flight.service_cost(objective)[k]
-        energy = flight.stop_energy_wh[k]
-        priced = energy > 0
+        stop_energy = flight.stop_energy_wh[k]
+        priced = stop_energy > 0
         if priced.any():
-            rate = min(rate, float((service[priced] / energy[priced]).min()))
-    return float(robot.energy_budget_wh) * rate
+            rate = min(rate, float((service[priced] / stop_energy[priced]).min()))
+    return min([*limits, min(energy) * rate])
