@@ -169,3 +169,73 @@ def test_a_push_toward_a_wall_or_the_grid_edge_is_clipped() -> None:
     push = np.array([[3.0, 2.0, 0.5], [-1.0, 4.0, 0.0], [-3.0, -2.0, 0.0]])
     clip_push_to_free(position, push, blocked, 10.0, 4.5)
     assert push.tolist() == [[0.0, 2.0, 0.5], [-1.0, 0.0, 0.0], [-3.0, -2.0, 0.0]]
+
+
+def test_an_obstacle_pushes_a_uav_only_by_what_it_exceeds_at_its_goal() -> None:
+    # An obstacle edge at x = 0 (circle of 20 m at x = -20); the goal 5 m from the edge, where
+    # the plain field (7.1 m/s) exceeds the 5 m/s the position loop can pull with.
+    obstacles = np.array([[-20.0, 0.0, 20.0]])
+    goal = np.array([5.0, 0.0, 30.0])
+    p = np.array([[5.0, 0.0, 30.0], [5.0, 3.0, 30.0], [2.0, 0.0, 30.0], [8.0, 0.0, 30.0]])
+    # One UAV at a time: no UAV-UAV push.
+    plain = np.concatenate(
+        [repulsive_velocity(q[None], ORIGIN, D_BAR, V_BAR, obstacles) for q in p]
+    )
+    assert plain[0, 0] > 7.0  # the goal unreachable: the UAV stopped 1.5 m short of it
+    rel = np.concatenate(
+        [repulsive_velocity(q[None], ORIGIN, D_BAR, V_BAR, obstacles, None, goal[None]) for q in p]
+    )
+    # At the goal, and beside it at the same distance from the edge (3 m north: 0.2 m
+    # farther from the circle's centre): no push; nearer the edge than the goal: the difference.
+    assert rel[0] == pytest.approx([0.0, 0.0, 0.0], abs=1e-4)  # haversine vs ENU
+    assert np.all(rel[1] == 0.0) and np.all(rel[3] == 0.0)
+    assert rel[2, 0] == pytest.approx(plain[2, 0] - plain[0, 0], abs=1e-4)
+    assert rel[2, 0] == pytest.approx(
+        V_BAR * (math.cos(math.pi / 10) - math.cos(math.pi / 4)), 0.05
+    )
+    assert rel[2, 1:] == pytest.approx([0.0, 0.0], abs=1e-9)
+    # UAVs still push each other by the plain field, whatever their goals.
+    pair = np.array([[0.0, 30.0, 30.0], [4.0, 30.0, 30.0]])
+    assert np.array_equal(
+        repulsive_velocity(pair, ORIGIN, D_BAR, V_BAR, goals_enu=pair + 50.0),
+        repulsive_velocity(pair, ORIGIN, D_BAR, V_BAR),
+    )
+    with pytest.raises(ValueError, match="goals_enu"):
+        repulsive_velocity(p, ORIGIN, D_BAR, V_BAR, obstacles=obstacles, goals_enu=goal)
+
+
+def test_a_uav_lands_on_a_pad_within_the_field_of_an_obstacle() -> None:
+    # The depot's centre, the pad, is 5 m from an obstacle circle's edge: the plain field held
+    # the UAV 1.5 m west of it for ever (never within the 1 m arrival tolerance: "timeout";
+    # clearance-2 of benchmarks/clearance.py, robot r4, with exact GPS).
+    from uavmrta.mission.load import build_mission
+    from uavmrta.mission.schema import MissionSpec
+    from uavmrta.planning.planner import plan_mission
+    from uavmrta.sim.params import SimulationParams
+    from uavmrta.sim.simulator import simulate
+
+    spec = MissionSpec.model_validate(
+        {
+            "name": "pad-by-an-obstacle",
+            "map": {
+                "size": [10, 10],
+                "cell_size": 10.0,
+                "georef": {"latitude": 49.49, "longitude": 0.11},
+            },
+            "obstacles": [{"circle": [7.5, 5.0], "radius": 2.0, "units": "cells"}],
+            "measurements": [{"id": "m1"}],
+            "sites": [
+                {"id": "depot", "cell": [5, 5], "depot": True},
+                {"id": "s1", "cell": [2, 2], "measurements": ["m1"]},
+            ],
+            "robots": [{"id": "r1", "sensors": ["m1"]}],
+        }
+    )
+    plan = plan_mission(build_mission(spec), objective="minmax", seed=0)
+    flight = simulate(plan, seed=0, params=SimulationParams(gps=GpsNoiseParams.perfect()))
+    robot = flight.summary["robots"]["r1"]
+    assert robot["status"] == "mission complete"
+    assert robot["flight_time_s"] < 80.0  # 67.8 s; the time limit is 398 s
+    assert flight.summary["obstacle_incursion_steps"] == 0
+    track = flight.timeseries["r1"]
+    assert math.hypot(track.east_m[-1] - 55.0, track.north_m[-1] - 55.0) < 1.0  # on the pad

@@ -9,6 +9,16 @@ share over the mesh radio; the direction of the push comes from the ENU position
 contributions of all neighbours add up, and the same field pushes a UAV away from the edge of
 static circular obstacles (vertical cylinders, as the supervision tool draws them).
 
+Given each UAV's goal (the point its controller flies to), an obstacle pushes it only by what
+its field exceeds at that goal: V(d_i) - V(d_goal), nothing when the UAV is no nearer the
+obstacle than its goal. The plain field has a goal within (2 D-bar / pi) acos(V-bar_cruise /
+V-bar_rep) of an obstacle edge (6.7 m by default) pushed harder than the position loop can pull,
+so the UAV stops short of it for ever (a pad 5 m from an obstacle circle held a UAV 1.5 m off
+it, never landing); relative to the goal, the goal is where the push vanishes (the
+goal-non-reachable problem of potential fields, Ge and Cui 2000). Goals are clear of the
+obstacles (routes, contours and pads are), and a UAV nearer an obstacle than its goal is still
+pushed away. UAVs push each other by the plain field.
+
 The result is added to the controller's velocity set-point (`CascadedController.update`'s
 ``velocity_offset``). The functions take positions, not shared state, so a fleet process can
 feed them the fixes it received. Like every potential field, two UAVs meeting exactly head-on
@@ -85,6 +95,7 @@ def repulsive_velocity(
     max_speed_m_s: ArrayLike = DEFAULT_REPULSIVE_SPEED_M_S,
     obstacles: Obstacles = (),
     active: ArrayLike | None = None,
+    goals_enu: ArrayLike | None = None,
 ) -> FloatArray:
     """Return the summed repulsive velocity of each UAV, ENU m/s, shape (N, 3).
 
@@ -99,6 +110,8 @@ def repulsive_velocity(
             array of shape (M, 3) of those columns); the distance is to the circle's edge.
         active: (N,) mask of UAVs that take part (None: all); an inactive UAV (landed, or its
             position stale) neither pushes nor is pushed.
+        goals_enu: each UAV's goal, ENU m, shape (N, 3): an obstacle's push is then relative
+            to the goal's (see the module docstring); None: the plain field.
     """
     p = np.asarray(positions_enu, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
@@ -108,9 +121,12 @@ def repulsive_velocity(
     v_bar = np.broadcast_to(np.asarray(max_speed_m_s, dtype=float), (n,))
     act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
     out = np.zeros((n, 3))
+    goals = np.zeros((0, 3)) if goals_enu is None else np.asarray(goals_enu, dtype=float)
+    if goals_enu is not None and goals.shape != (n, 3):
+        raise ValueError(f"goals_enu must have shape ({n}, 3), got {goals.shape}")
     _repulsion_kernel(
         p, _obstacle_array(obstacles), origin.lat_deg, origin.lon_deg, origin.alt_m,
-        d_bar, v_bar, act.reshape(n), out,
+        d_bar, v_bar, act.reshape(n), goals, out,
     )  # fmt: skip
     return out
 
@@ -205,15 +221,23 @@ def _repulsion_kernel(
     d_bar: FloatArray,
     v_bar: FloatArray,
     act: NDArray[np.bool_],
+    goals: FloatArray,
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    # `_repulsion` for ENU positions, fix by fix: the same GPS fixes, eq. 15 and 16.
+    # `_repulsion` for ENU positions, fix by fix: the same GPS fixes, eq. 15 and 16; with
+    # ``goals`` (N, 3) rather than (0, 3), an obstacle's push less its push at the goal.
     n = p.shape[0]
+    relative = goals.shape[0] > 0
     lat, lon, alt = np.empty(n), np.empty(n), np.empty(n)
+    g_lat, g_lon = np.empty(n), np.empty(n)
     for i in range(n):
         lat[i], lon[i], alt[i] = enu_to_geodetic_kernel(
             p[i, 0], p[i, 1], p[i, 2], lat0_deg, lon0_deg, alt0_m
         )
+        if relative:
+            g_lat[i], g_lon[i], _ = enu_to_geodetic_kernel(
+                goals[i, 0], goals[i, 1], goals[i, 2], lat0_deg, lon0_deg, alt0_m
+            )
     for i in range(n):
         if not act[i]:
             continue
@@ -241,7 +265,10 @@ def _repulsion_kernel(
                 continue
             edge = max(haversine_kernel(lat[i], lon[i], o_lat, o_lon) - obs[m, 2], 0.0)
             mag = _magnitude(edge, d_bar[i], v_bar[i])
-            if mag == 0.0:
+            if mag > 0.0 and relative:
+                goal_edge = max(haversine_kernel(g_lat[i], g_lon[i], o_lat, o_lon) - obs[m, 2], 0.0)
+                mag -= _magnitude(goal_edge, d_bar[i], v_bar[i])
+            if mag <= 0.0:
                 continue
             dx, dy = p[i, 0] - obs[m, 0], p[i, 1] - obs[m, 1]
             norm = math.hypot(dx, dy)

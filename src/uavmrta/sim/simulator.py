@@ -278,14 +278,14 @@ class FlightCore:
             if obstacles.size or _any_pair_within(both, both_active, 1.1 * p.safety_distance_m):
                 push = repulsive_velocity(
                     both, origin, p.safety_distance_m, p.repulsive_speed_m_s, obstacles,
-                    both_active,
+                    both_active, np.concatenate([target, neighbours.position_enu]),
                 )[:n]  # fmt: skip
                 offset = offset + self._clipped(mp, push)
         elif obstacles.size or _any_pair_within(mp, active, 1.1 * p.safety_distance_m):
             # The field is zero unless some pair is inside D-bar; the 10 % margin covers the
             # haversine-vs-ENU difference (< 0.5 %), so skipping the geodetic conversion is exact.
             push = repulsive_velocity(
-                mp, origin, p.safety_distance_m, p.repulsive_speed_m_s, obstacles, active
+                mp, origin, p.safety_distance_m, p.repulsive_speed_m_s, obstacles, active, target
             )
             offset = offset + self._clipped(mp, push)
         if len(controllers) == 1:
