@@ -10,6 +10,7 @@ import pytest
 
 from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic, separation_m
 from uavmrta.sim.avoidance import (
+    GOAL_PUSH_M_S,
     clip_push_to_free,
     repulsion_magnitude,
     repulsive_velocity,
@@ -185,15 +186,14 @@ def test_an_obstacle_pushes_a_uav_only_by_what_it_exceeds_at_its_goal() -> None:
     rel = np.concatenate(
         [repulsive_velocity(q[None], ORIGIN, D_BAR, V_BAR, obstacles, None, goal[None]) for q in p]
     )
-    # At the goal, and beside it at the same distance from the edge (3 m north: 0.2 m
-    # farther from the circle's centre): no push; nearer the edge than the goal: the difference.
-    assert rel[0] == pytest.approx([0.0, 0.0, 0.0], abs=1e-4)  # haversine vs ENU
-    assert np.all(rel[1] == 0.0) and np.all(rel[3] == 0.0)
-    assert rel[2, 0] == pytest.approx(plain[2, 0] - plain[0, 0], abs=1e-4)
-    assert rel[2, 0] == pytest.approx(
-        V_BAR * (math.cos(math.pi / 10) - math.cos(math.pi / 4)), 0.05
-    )
-    assert rel[2, 1:] == pytest.approx([0.0, 0.0], abs=1e-9)
+    # At the goal the push is cut to GOAL_PUSH_M_S, which the position loop's integrator
+    # holds at zero error; nearer the edge, that plus the field's increase; 3 m farther, none.
+    assert rel[0, 0] == pytest.approx(GOAL_PUSH_M_S, abs=1e-4)  # haversine vs ENU
+    assert rel[0, 0] < 0.5 * 5.0  # integral clamp: half the 5 m saturation distance x 1/s
+    assert rel[2, 0] == pytest.approx(plain[2, 0] - plain[0, 0] + GOAL_PUSH_M_S, abs=1e-4)
+    assert rel[2, 0] > GOAL_PUSH_M_S
+    assert rel[[0, 2], 1:] == pytest.approx(np.zeros((2, 2)), abs=1e-9)
+    assert np.all(rel[3] == 0.0)
     # UAVs still push each other by the plain field, whatever their goals.
     pair = np.array([[0.0, 30.0, 30.0], [4.0, 30.0, 30.0]])
     assert np.array_equal(

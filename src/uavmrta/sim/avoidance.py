@@ -9,15 +9,18 @@ share over the mesh radio; the direction of the push comes from the ENU position
 contributions of all neighbours add up, and the same field pushes a UAV away from the edge of
 static circular obstacles (vertical cylinders, as the supervision tool draws them).
 
-Given each UAV's goal (the point its controller flies to), an obstacle pushes it only by what
-its field exceeds at that goal: V(d_i) - V(d_goal), nothing when the UAV is no nearer the
-obstacle than its goal. The plain field has a goal within (2 D-bar / pi) acos(V-bar_cruise /
+Given each UAV's goal (the point its controller flies to), an obstacle's push on it is lowered by
+what its field at that goal exceeds `GOAL_PUSH_M_S`: V(d_i) - max(V(d_goal) - 2 m/s, 0). The
+plain field has a goal within (2 D-bar / pi) acos(V-bar_cruise /
 V-bar_rep) of an obstacle edge (6.7 m by default) pushed harder than the position loop can pull,
 so the UAV stops short of it for ever (a pad 5 m from an obstacle circle held a UAV 1.5 m off
-it, never landing); relative to the goal, the goal is where the push vanishes (the
-goal-non-reachable problem of potential fields, Ge and Cui 2000). Goals are clear of the
-obstacles (routes, contours and pads are), and a UAV nearer an obstacle than its goal is still
-pushed away. UAVs push each other by the plain field.
+it, never landing); relative to the goal, the push at the goal is at most 2 m/s, which the
+position loop's integrator holds with no position error (the goal-non-reachable problem of
+potential fields, Ge and Cui 2000). Those 2 m/s are kept, not zeroed: they keep a UAV tracking
+a contour near an obstacle a little off it, margin for the GPS error (zeroed, the random
+missions of benchmarks/clearance.py spent 373 steps in obstacle cells with GPS noise, not 55).
+Goals are clear of the obstacles (routes, contours and pads are), and a UAV nearer an obstacle
+than its goal is pushed away harder. UAVs push each other by the plain field.
 
 The result is added to the controller's velocity set-point (`CascadedController.update`'s
 ``velocity_offset``). The functions take positions, not shared state, so a fleet process can
@@ -51,6 +54,11 @@ FloatArray = NDArray[np.float64]
 #: Default D-bar, m: the radius of the guarded sphere. About twice the GPS error of two
 #: uncorrected receivers (2 x 2.5 m CEP) plus the ~5 m a 5 m/s UAV needs to stop and turn.
 DEFAULT_SAFETY_DISTANCE_M = 10.0
+
+#: The most an obstacle pushes a UAV at its goal, m/s (`repulsive_velocity`'s ``goals_enu``):
+#: below the 2.5 m/s the position loop's integrator holds at zero error (its clamp, half the
+#: 5 m saturation distance at kp 1/s: `ControllerGains`), so the goal is reached.
+GOAL_PUSH_M_S = 2.0
 
 #: Default V-bar of the repulsion, m/s: twice the 5 m/s cruise speed, so that two UAVs meeting
 #: head-on stop at (2 D-bar / pi) acos(1/2) = 2/3 D-bar rather than at contact.
@@ -110,8 +118,9 @@ def repulsive_velocity(
             array of shape (M, 3) of those columns); the distance is to the circle's edge.
         active: (N,) mask of UAVs that take part (None: all); an inactive UAV (landed, or its
             position stale) neither pushes nor is pushed.
-        goals_enu: each UAV's goal, ENU m, shape (N, 3): an obstacle's push is then relative
-            to the goal's (see the module docstring); None: the plain field.
+        goals_enu: each UAV's goal, ENU m, shape (N, 3): an obstacle's push is then lowered
+            by its excess over `GOAL_PUSH_M_S` at the goal (see the module docstring); None:
+            the plain field.
     """
     p = np.asarray(positions_enu, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
@@ -126,7 +135,7 @@ def repulsive_velocity(
         raise ValueError(f"goals_enu must have shape ({n}, 3), got {goals.shape}")
     _repulsion_kernel(
         p, _obstacle_array(obstacles), origin.lat_deg, origin.lon_deg, origin.alt_m,
-        d_bar, v_bar, act.reshape(n), goals, out,
+        d_bar, v_bar, act.reshape(n), goals, GOAL_PUSH_M_S, out,
     )  # fmt: skip
     return out
 
@@ -222,10 +231,12 @@ def _repulsion_kernel(
     v_bar: FloatArray,
     act: NDArray[np.bool_],
     goals: FloatArray,
+    goal_push: float,
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     # `_repulsion` for ENU positions, fix by fix: the same GPS fixes, eq. 15 and 16; with
-    # ``goals`` (N, 3) rather than (0, 3), an obstacle's push less its push at the goal.
+    # ``goals`` (N, 3) rather than (0, 3), an obstacle's push less its excess over
+    # ``goal_push`` at the goal.
     n = p.shape[0]
     relative = goals.shape[0] > 0
     lat, lon, alt = np.empty(n), np.empty(n), np.empty(n)
@@ -267,7 +278,7 @@ def _repulsion_kernel(
             mag = _magnitude(edge, d_bar[i], v_bar[i])
             if mag > 0.0 and relative:
                 goal_edge = max(haversine_kernel(g_lat[i], g_lon[i], o_lat, o_lon) - obs[m, 2], 0.0)
-                mag -= _magnitude(goal_edge, d_bar[i], v_bar[i])
+                mag -= max(_magnitude(goal_edge, d_bar[i], v_bar[i]) - goal_push, 0.0)
             if mag <= 0.0:
                 continue
             dx, dy = p[i, 0] - obs[m, 0], p[i, 1] - obs[m, 1]
