@@ -220,3 +220,19 @@ def test_both_experiments_have_a_battery_plot(drawn, summary):
     for objective in OBJECTIVES:
         titles = {ax.get_title() for ax in drawn[f"battery_{objective}"].axes if ax.get_visible()}
         assert titles == set(summary["experiments"][objective]["robots"])
+
+
+def test_run_says_what_each_cost_model_decides(summary):
+    # The fixture flies transit costs (the paper's); flight costs are planned to compare.
+    assert summary["cost_model"] == "transit"
+    models = summary["cost_models"]
+    assert models["transit"]["minsum"]["objective_value"] == 68
+    assert list(models["transit"]["minsum"]["robots"]) == ["r3", "r4"]
+    assert models["transit"]["minmax"]["objective_value"] == 24
+    flight = models["flight"]
+    assert flight["minsum"]["objective_value"] > 68 and flight["minmax"]["objective_value"] > 24
+    from uavmrta.cli.run import cost_model_lines
+
+    lines = cost_model_lines(summary)
+    assert lines[0].startswith("transit costs (flown): MinSum on r3+r4 (objective 68")
+    assert lines[1].startswith("flight costs (planned only): ")
