@@ -71,7 +71,13 @@ def main() -> None:
     parser.add_argument(
         "--costs", choices=("flight", "transit"), default="flight", help="the planner's cost model"
     )
+    parser.add_argument(
+        "--details", type=Path, help="also write one CSV row per robot and flight to this file"
+    )
     args = parser.parse_args()
+    rows: list[str] = [
+        "mission,objective,robot,status,predicted_s,flown_s,predicted_wh,flown_wh,wait_s"
+    ]
     logging.disable(logging.WARNING)
     err: dict[str, list[float]] = collections.defaultdict(list)
     phase_err: dict[str, list[float]] = collections.defaultdict(list)
@@ -98,6 +104,12 @@ def main() -> None:
             result, prediction = results[objective], predict_flight(plan)
             longest: dict[str, tuple[float, float]] = {}
             for robot_id, s in result.summary["robots"].items():
+                guess = prediction.robot(robot_id)
+                rows.append(
+                    f"{spec.name},{objective},{robot_id},{s['status']},{guess.time_s:.2f},"
+                    f"{s['flight_time_s']:.2f},{guess.energy_wh:.3f},{s['energy_wh']:.3f},"
+                    f"{flown_phases(result, robot_id)['wait'][0]:.2f}"
+                )
                 if s["status"] != "mission complete":
                     incomplete += 1
                     continue
@@ -125,6 +137,8 @@ def main() -> None:
                 if predicted != actual:
                     wrong.append(f"{spec.name}{' (near-tie)' if tie else ''}")
         print(f"{spec.name}: done", file=sys.stderr, flush=True)
+    if args.details is not None:
+        args.details.write_text("\n".join(rows) + "\n")
     n = len(err["time"])
     print(f"{flown} missions x 2 objectives, {n} robots completed ({incomplete} did not)\n")
     print("| estimate | quantity | median abs % | 95th pct abs % | worst abs % | mean % |")
