@@ -170,3 +170,17 @@ def test_one_uav_alone_simulates_without_a_separation(monkeypatch, capsys, tmp_p
     path = plan_mission(mission, seed=0).save(tmp_path / "solo.plan.json")
     code, out, _ = run(monkeypatch, capsys, "simulate", str(path), "--out", str(tmp_path / "s"))
     assert code == 0 and "tasks performed 1/1; minimum separation -;" in out.replace("\n", " ")
+
+
+def test_check_notes_a_prediction_this_version_does_not_make(monkeypatch, capsys, tmp_path):
+    out_file = tmp_path / "p.json"
+    run(monkeypatch, capsys, "plan", "--objective", "minmax", "--out", str(out_file))
+    code, _, err = run(monkeypatch, capsys, "check", str(out_file))
+    assert code == 0 and "note:" not in err
+    plan = json.loads(out_file.read_text())
+    robot = next(iter(plan["predicted"]["robots"]))
+    plan["predicted"]["robots"][robot]["time_s"] *= 2
+    out_file.write_text(json.dumps(plan))
+    code, out, err = run(monkeypatch, capsys, "check", str(out_file))
+    assert code == 0 and "valid" in out  # the prediction constrains nothing
+    assert f"note: {robot}'s predicted time_s is" in err and "this version predicts" in err
