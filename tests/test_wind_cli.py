@@ -9,7 +9,7 @@ import pytest
 from helpers import TINY
 from helpers import run_cli as run
 from uavmrta.cli.wind import TURBULENCE_CHOICES, gusts
-from uavmrta.costs.wind import Wind
+from uavmrta.mission.wind import Wind
 from uavmrta.sim.dynamics import TURBULENCE_LEVELS, GustParams
 
 

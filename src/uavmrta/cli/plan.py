@@ -21,7 +21,7 @@ from uavmrta.cli.wind import check_wind, wind_option
 from uavmrta.errors import InfeasibleError, InputError
 
 if TYPE_CHECKING:
-    from uavmrta.costs.wind import Wind
+    from uavmrta.mission.wind import Wind
     from uavmrta.planning.mission_plan import MissionPlan
 
 
@@ -59,7 +59,10 @@ if TYPE_CHECKING:
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the plan JSON instead of the summary.")
 @costs_option()
-@wind_option("refuses (exit 3) a leg the airframe cannot fly at cruise speed, warns above 80 %.")
+@wind_option(
+    "legs are priced in it; refuses (exit 3) a plan that must fly a leg the airframe cannot "
+    "fly at cruise speed, warns above 80 %."
+)
 def plan(
     mission: str | None,
     instance: str | None,
@@ -112,12 +115,13 @@ def plan(
             problem = problem.with_objective(objective)  # type: ignore[arg-type]
     else:
         loaded = load_mission(mission_path(mission))
+        wind = wind or loaded.wind
         problem, costs = problem_from_mission(
             loaded,
             objective=objective,  # type: ignore[arg-type]
             cost_model=cost_model,  # type: ignore[arg-type]
+            wind=wind,
         )
-        check_wind(loaded, costs, wind)
 
     # Refused before solving: a search of minutes should not end in an unwritable path.
     path = Path(out_path) if out_path else Path(_file_name(problem.name, problem.objective))
@@ -139,6 +143,7 @@ def plan(
                 mission=loaded,
                 costs=costs,
                 instance=instance,
+                wind=wind,
                 **params,
             )
     except ValueError as exc:  # a solver refusing the problem (brute force on a large one)
@@ -152,7 +157,8 @@ def plan(
         # Stopped before the search reached the budgets: not a verdict on the mission (exit 3).
         err.print(f"interrupted: no plan within every budget found yet; {escape(str(exc))}")
         sys.exit(ExitCode.INTERRUPTED)
-    if loaded is not None:
+    if loaded is not None and costs is not None:
+        check_wind(loaded, costs, result)
         from uavmrta.sim.predict import predicted_plan
 
         result = predicted_plan(result)

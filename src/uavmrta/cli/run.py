@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -21,7 +22,7 @@ from uavmrta.cli.common import (
 from uavmrta.cli.wind import gusts, turbulence_option, wind_option
 
 if TYPE_CHECKING:
-    from uavmrta.costs.wind import Wind
+    from uavmrta.mission.wind import Wind
 
 
 @click.command()
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
     "--seed", type=int, default=0, show_default=True, help="Seed of the planner and the flights."
 )
 @costs_option()
-@wind_option("both plans fly it with its Dryden turbulence (--turbulence).")
+@wind_option("both plans are priced in it and fly it with its Dryden turbulence (--turbulence).")
 @turbulence_option()
 def run(
     mission: str | None,
@@ -39,7 +40,7 @@ def run(
     overwrite: bool,
     seed: int,
     wind: Wind | None,
-    turbulence: str,
+    turbulence: str | None,
     cost_model: str,
 ) -> None:
     """Plan MISSION (default: the bundled example) with MinSum and MinMax, fly both plans, and
@@ -49,6 +50,8 @@ def run(
     from uavmrta.report.html import bottleneck_sentence, metres
 
     loaded = load_mission(mission_path(mission))
+    if wind is not None:  # planned in it too, as the mission's wind block would be
+        loaded = replace(loaded, wind=wind)
     output_folder(out_dir, RUN_OUTPUT, overwrite)
     with err.status("starting...") as status:
         summary = run_experiments(
@@ -57,7 +60,7 @@ def run(
             seed=seed,
             stage=lambda name: status.update(f"{name}..."),
             cost_model=cost_model,  # type: ignore[arg-type]
-            wind=gusts(loaded, wind, turbulence),
+            wind=gusts(loaded, None, turbulence),
         )
     out.print(
         "mission: the whole mission, take-off to landing; transit: the legs between sites, all "

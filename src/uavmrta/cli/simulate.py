@@ -13,7 +13,7 @@ from uavmrta.cli.common import err, out, out_folder_option, output_folder, plan_
 from uavmrta.cli.wind import gusts, turbulence_option, wind_option
 
 if TYPE_CHECKING:
-    from uavmrta.costs.wind import Wind
+    from uavmrta.mission.wind import Wind
 
 
 @click.command()
@@ -30,7 +30,7 @@ def simulate(
     overwrite: bool,
     seed: int,
     wind: Wind | None,
-    turbulence: str,
+    turbulence: str | None,
 ) -> None:
     """Fly PLAN (a mission plan file) in the batch simulator and write its logs to --out."""
     from uavmrta.planning.mission_plan import MissionPlan

@@ -10,24 +10,26 @@ import click
 from rich.markup import escape
 
 from uavmrta.cli.common import err
+from uavmrta.mission.wind import TURBULENCE_LEVELS
 
 if TYPE_CHECKING:
     from uavmrta.costs.site_costs import SiteCosts
-    from uavmrta.costs.wind import Wind
     from uavmrta.mission.model import Mission
+    from uavmrta.mission.wind import Wind
+    from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.sim.dynamics import GustParams
 
 Decorator = Callable[[Callable[..., Any]], Callable[..., Any]]
 
-# The choices of `uavmrta.sim.dynamics.TURBULENCE_LEVELS`, spelled here so that ``--help`` does
-# not import the simulator (a test checks that the two agree).
-TURBULENCE_CHOICES = ("wind", "none", "light", "moderate", "severe")
+# The mission's turbulence levels, which are the simulator's (a test checks that they agree):
+# read from the mission layer so that ``--help`` does not import the simulator.
+TURBULENCE_CHOICES = TURBULENCE_LEVELS
 
 
 def _parse_wind(
     _ctx: click.Context, param: click.Parameter, value: tuple[float, float] | None
 ) -> Wind | None:
-    from uavmrta.costs.wind import Wind
+    from uavmrta.mission.wind import Wind
 
     if value is None:
         return None
@@ -46,7 +48,8 @@ def wind_option(what: str) -> Decorator:
         metavar="SPEED DIR",
         callback=_parse_wind,
         help="Mean wind at the flight altitude: speed in m/s (0-40), direction it blows from in "
-        f"degrees (0 = from the north, 90 = from the east); {what}",
+        f"degrees (0 = from the north, 90 = from the east), instead of the mission's wind "
+        f"block; {what}",
     )
 
 
@@ -55,30 +58,38 @@ def turbulence_option() -> Decorator:
     return click.option(
         "--turbulence",
         type=click.Choice(TURBULENCE_CHOICES),
-        default="wind",
-        show_default=True,
-        help="Dryden low-altitude turbulence (MIL-F-8785C) flown with --wind: 'wind' sets its "
-        "intensity from the wind speed (sigma_w = 0.1 x speed), 'none' flies the mean wind "
-        "alone, light / moderate / severe are the standard's 15 / 30 / 45 kt levels.",
+        default=None,
+        help="Dryden low-altitude turbulence (MIL-F-8785C) flown on the wind: 'wind' (the "
+        "default, or the mission's wind block's) sets its intensity from the wind speed "
+        "(sigma_w = 0.1 x speed), 'none' flies the mean wind alone, light / moderate / severe "
+        "are the standard's 15 / 30 / 45 kt levels.",
     )
 
 
-def gusts(mission: Mission, wind: Wind | None, turbulence: str) -> GustParams | None:
-    """Return what a flight of ``mission`` flies in (None: calm air without turbulence)."""
+def gusts(mission: Mission, wind: Wind | None, turbulence: str | None) -> GustParams | None:
+    """Return what a flight of ``mission`` flies in (None: calm air without turbulence).
+
+    ``wind``: the ``--wind`` option's, else the mission's wind block; ``turbulence``: the
+    ``--turbulence`` option's, else that wind block's level (a ``--wind`` brings none: "wind").
+    """
     from uavmrta.sim.dynamics import GustParams
 
-    if wind is None and turbulence in ("wind", "none"):
+    wind = wind or mission.wind
+    level = turbulence or (wind.turbulence if wind is not None else "wind")
+    if wind is None and level in ("wind", "none"):
         return None
     speed, from_deg = (0.0, 0.0) if wind is None else (wind.speed_m_s, wind.from_deg)
-    return GustParams.for_mission(mission, speed, from_deg, turbulence)  # type: ignore[arg-type]
+    return GustParams.for_mission(mission, speed, from_deg, level)  # type: ignore[arg-type]
 
 
-def check_wind(mission: Mission, costs: SiteCosts, wind: Wind | None) -> None:
-    """``plan --wind``: print a warning per marginal leg; raise `InfeasibleError` (exit 3)
-    naming every leg the airframe cannot fly (`uavmrta.costs.wind.require_flyable`)."""
+def check_wind(mission: Mission, costs: SiteCosts, plan: MissionPlan) -> None:
+    """``plan`` in a wind: print a warning per marginal leg or contour the plan flies; raise
+    `InfeasibleError` (exit 3) naming every one its airframe cannot fly (the solvers avoid
+    those, `uavmrta.costs.wind.unflyable_penalty`, so only when no plan does)."""
     from uavmrta.costs.wind import require_flyable
 
-    if wind is None:
+    if plan.wind is None:
         return
-    for n, line in enumerate(require_flyable(mission, costs, wind)):
+    routes = plan.solution.routes
+    for n, line in enumerate(require_flyable(mission, costs, plan.wind, tours=routes)):
         err.print(("[yellow]warning:[/yellow] " if n == 0 else "") + escape(line), soft_wrap=True)

@@ -12,29 +12,28 @@ The legs are the Dijkstra cell paths of `uavmrta.costs.site_costs`: on a 4- or 8
 a path is made of at most 8 headings, so a leg is summarised by how far it flies along each, and
 every robot's factors follow from its airspeed need per heading.
 
-Wind direction follows the meteorological convention: the bearing the wind blows *from*, degrees
-clockwise from north (a wind "from 90" blows from the east towards the west).
+The wind itself is the mission's (`uavmrta.mission.wind.Wind`, the meteorological convention).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from uavmrta.costs.flight import level_power_w
+from uavmrta.costs.flight import FlightCosts, level_power_w
 from uavmrta.costs.site_costs import SiteCosts
 from uavmrta.errors import InfeasibleError
 from uavmrta.mission.airframe import Airframe
-from uavmrta.mission.model import Mission
+from uavmrta.mission.model import Mission, Robot
+from uavmrta.mission.wind import Wind
 
 FloatArray = NDArray[np.float64]
-
-#: Largest wind speed accepted, m/s: 40 m/s (78 kt) is hurricane force, far beyond any multirotor.
-MAX_WIND_SPEED_M_S = 40.0
 
 #: Share of the airframe's largest airspeed above which a leg is flyable but warned about: the
 #: remaining 20 % is what the controller has for gusts (Dryden sigma_u is about 15-20 % of the
@@ -46,34 +45,6 @@ WARN_MARGIN = 0.8
 _MOVES = np.array([(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)], dtype=float)
 _MOVE_LENGTH = np.hypot(_MOVES[:, 0], _MOVES[:, 1])
 _HEADINGS = _MOVES / np.where(_MOVE_LENGTH > 0.0, _MOVE_LENGTH, 1.0)[:, None]
-
-
-@dataclass(frozen=True)
-class Wind:
-    """A steady horizontal wind.
-
-    Attributes:
-        speed_m_s: mean wind speed at the flight altitude, m/s, in [0, 40].
-        from_deg: the bearing it blows from, degrees clockwise from north (0: a north wind).
-    """
-
-    speed_m_s: float
-    from_deg: float
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.speed_m_s) and 0.0 <= self.speed_m_s <= MAX_WIND_SPEED_M_S):
-            raise ValueError(
-                f"wind speed must be a number of m/s in [0, {MAX_WIND_SPEED_M_S:g}], "
-                f"got {self.speed_m_s}"
-            )
-        if not math.isfinite(self.from_deg):
-            raise ValueError(f"wind direction must be a number of degrees, got {self.from_deg}")
-
-    @property
-    def velocity_en_m_s(self) -> FloatArray:
-        """Return the velocity the air moves with, (east, north) m/s: towards from_deg + 180."""
-        bearing = math.radians(self.from_deg)
-        return np.array([-math.sin(bearing), -math.cos(bearing)]) * self.speed_m_s
 
 
 def max_airspeed_m_s(airframe: Airframe) -> float:
@@ -162,6 +133,37 @@ def priced_transit(cost: FloatArray, energy_factor: FloatArray) -> FloatArray:
     return np.asarray(cost * energy_factor, dtype=float)
 
 
+#: Headings over which an inspection contour's power in the wind is averaged (every 5 deg).
+_CONTOUR_HEADINGS = np.stack(
+    [
+        np.cos(np.linspace(0, 2 * np.pi, 72, endpoint=False)),
+        np.sin(np.linspace(0, 2 * np.pi, 72, endpoint=False)),
+    ],
+    axis=1,
+)
+
+
+def flight_costs_in_wind(flight: FlightCosts, mission: Mission, wind: Wind) -> FlightCosts:
+    """Return the flight costs of `uavmrta.costs.flight` with each stop's energy in the wind.
+
+    Two approximations, both of steady flight: an inspection contour is flown at the inspection
+    ground speed on every heading alike, so its power is the mean over the headings of the
+    power at the airspeed each needs (a contour's headings are not uniform, but a closed
+    contour turns through all of them); the take-off and landing hover in the wind, so they
+    draw the power of level flight at an airspeed of the wind speed (the climb and descent
+    themselves unchanged). Times, and the transit rates (the cost unit), stay as in calm air.
+    """
+    energy = np.array(flight.stop_energy_wh, dtype=float)
+    for k, robot in enumerate(mission.robots):
+        af = robot.airframe
+        need = needed_airspeed_m_s(robot.inspection_speed, _CONTOUR_HEADINGS, wind)
+        contour_w = np.mean([level_power_w(af, float(a)) for a in need])
+        energy[k, 1:] *= contour_w / level_power_w(af, robot.inspection_speed)
+        hover_extra_w = level_power_w(af, wind.speed_m_s) - level_power_w(af, 0.0)
+        energy[k, 0] += hover_extra_w * float(flight.stop_time_s[k, 0]) / 3600.0
+    return replace(flight, stop_energy_wh=energy)
+
+
 Severity = Literal["refuse", "warn"]
 
 
@@ -198,33 +200,59 @@ class WindProblem:
         )
 
 
-def wind_check(mission: Mission, site_costs: SiteCosts, wind: Wind) -> list[WindProblem]:
+def leg_need_m_s(
+    site_costs: SiteCosts, mission: Mission, k: int, i: int, j: int, wind: Wind
+) -> float:
+    """Return the largest airspeed robot k needs on its leg i - j, in either direction, m/s (0
+    for a leg of no length or unreachable)."""
+    moves = leg_moves(site_costs, k, i, j)
+    need = needed_airspeed_m_s(mission.robots[k].speed, _HEADINGS, wind)
+    return float(np.where(moves > 0.0, np.maximum(need, need[::-1]), 0.0).max(initial=0.0))
+
+
+def contour_need_m_s(robot: Robot, wind: Wind) -> float:
+    """Return the airspeed an inspection contour needs, m/s: it is flown on every heading at the
+    inspection speed, so into the wind too."""
+    return wind.speed_m_s + robot.inspection_speed
+
+
+def wind_check(
+    mission: Mission,
+    site_costs: SiteCosts,
+    wind: Wind,
+    tours: Sequence[Sequence[int]] | None = None,
+) -> list[WindProblem]:
     """Return the legs and inspection contours the wind makes unflyable or marginal, worst first.
 
-    Only what a robot may fly is checked: legs between the depot and the sites where it can do
-    a task (it carries the sensor and can reach them); at such a site also the contour, which
-    it flies on every heading at its inspection speed, so that it needs the wind speed plus that.
+    Without ``tours``, what a robot may fly is checked: legs between the depot and the sites
+    where it can do a task (it carries the sensor and can reach them), and at such a site the
+    contour. With ``tours`` (robot k's route ``tours[k]``, site indices without the depot, as
+    a plan's solution holds them), only the legs and contours the tours fly.
     """
-    _, margin = wind_leg_factors(mission, site_costs, wind)
     problems: list[WindProblem] = []
-    depot = next(i for i, site in enumerate(mission.sites) if site.is_depot)
     for k, robot in enumerate(mission.robots):
         available = max_airspeed_m_s(robot.airframe)
-        serves = [
-            i
-            for i, site in enumerate(mission.sites)
-            if site.is_depot
-            or (
-                set(site.measurements) & set(robot.sensors)
-                and np.isfinite(site_costs.cost[k, depot, i])
-            )
-        ]
-        for n, i in enumerate(serves):
-            for j in serves[n + 1 :]:
-                _add(problems, robot.id, mission, i, j, margin[k, i, j] * available, available)
-            if not mission.sites[i].is_depot:
-                contour = wind.speed_m_s + robot.inspection_speed
-                _add(problems, robot.id, mission, i, i, contour, available)
+        if tours is None:
+            serves = [0] + [
+                i
+                for i, site in enumerate(mission.sites)
+                if not site.is_depot
+                and set(site.measurements) & set(robot.sensors)
+                and np.isfinite(site_costs.cost[k, 0, i])
+            ]
+            legs = [(i, j) for n, i in enumerate(serves) for j in serves[n + 1 :]]
+            stops = serves[1:]
+        else:
+            route = [int(i) for i in tours[k]] if k < len(tours) else []
+            stops = list(dict.fromkeys(route))
+            path = [0, *route, 0] if route else []
+            legs = list(dict.fromkeys(itertools.pairwise(path)))
+        for i, j in legs:
+            if i != j:
+                need = leg_need_m_s(site_costs, mission, k, i, j, wind)
+                _add(problems, robot.id, mission, i, j, need, available)
+        for i in stops:
+            _add(problems, robot.id, mission, i, i, contour_need_m_s(robot, wind), available)
     # Worst first, and each robot's worst before any robot's second: a capped list still
     # names every robot the wind stops.
     problems.sort(key=lambda p: (p.severity != "refuse", -p.needed_m_s / p.available_m_s))
@@ -237,16 +265,21 @@ def wind_check(mission: Mission, site_costs: SiteCosts, wind: Wind) -> list[Wind
 
 
 def require_flyable(
-    mission: Mission, site_costs: SiteCosts, wind: Wind, *, max_lines: int = 20
+    mission: Mission,
+    site_costs: SiteCosts,
+    wind: Wind,
+    *,
+    tours: Sequence[Sequence[int]] | None = None,
+    max_lines: int = 20,
 ) -> list[str]:
     """Return the warning lines for legs the wind makes marginal (none: empty); raise if it
-    makes any unflyable.
+    makes any unflyable. ``tours``: only the legs a plan flies (`wind_check`).
 
     Raises:
         InfeasibleError: naming, one line each, the robots and legs that need more airspeed
             than their airframe holds (at most ``max_lines`` of them, then how many more).
     """
-    problems = wind_check(mission, site_costs, wind)
+    problems = wind_check(mission, site_costs, wind, tours)
     refused = [p for p in problems if p.severity == "refuse"]
     shown = refused or problems
     if not shown:
@@ -256,15 +289,111 @@ def require_flyable(
         if refused
         else f"beyond {WARN_MARGIN:.0%} of the airframe's airspeed on"
     )
-    lines = [
-        f"a wind of {wind.speed_m_s:g} m/s from {wind.from_deg:g} deg is {what} "
-        f"{len(shown)} leg(s):"
-    ]
-    lines += [f"  {p}" for p in shown[:max_lines]]
-    if len(shown) > max_lines:
-        lines.append(f"  ... and {len(shown) - max_lines} more")
+    flown = "" if tours is None else " the plan flies"
+    lines = _listed(f"{_wind_name(wind)} is {what} {len(shown)} leg(s){flown}:", shown, max_lines)
     if refused:
         raise InfeasibleError("\n".join(lines))
+    return lines
+
+
+def unflyable_legs(mission: Mission, wind: Wind, margin: FloatArray) -> NDArray[np.bool_]:
+    """Return which legs ``[k, i, j]`` robot k cannot fly in the wind: those needing more than
+    its airframe's airspeed (``margin`` of `wind_leg_factors` above 1) and, for a robot whose
+    inspection contour needs more, every leg to or from a site (it could not inspect there)."""
+    unflyable = np.asarray(margin > 1.0)
+    for k, robot in enumerate(mission.robots):
+        if contour_need_m_s(robot, wind) > max_airspeed_m_s(robot.airframe):
+            unflyable[k, 1:, :] = unflyable[k, :, 1:] = True
+    diagonal = np.arange(len(mission.sites))
+    unflyable[:, diagonal, diagonal] = False
+    return unflyable
+
+
+def unflyable_penalty(cost: FloatArray, service: FloatArray, num_arcs: int) -> float:
+    """Return what an unflyable leg costs the solvers: more than any plan of ``num_arcs`` legs
+    that flies none can cost (each leg at most the dearest finite one, each stop the dearest
+    service), so every solver prefers any plan avoiding them. Finite: the checker takes an
+    infinite leg between reachable sites for a solver's bug."""
+    finite = cost[np.isfinite(cost)]
+    dearest = float(finite.max(initial=0.0)) + float(np.max(service, initial=0.0))
+    return 10.0 * (num_arcs + 1) * max(dearest, 1.0)
+
+
+def penalised(cost: FloatArray, unflyable: NDArray[np.bool_], penalty: float) -> FloatArray:
+    """Return ``cost`` with every reachable unflyable leg priced at ``penalty``."""
+    return np.where(unflyable & np.isfinite(cost), penalty, cost)
+
+
+def require_reachable(
+    mission: Mission,
+    site_costs: SiteCosts,
+    wind: Wind,
+    unflyable: NDArray[np.bool_],
+    *,
+    max_lines: int = 20,
+) -> None:
+    """Raise `InfeasibleError` naming the first task no robot carrying its sensor can reach and
+    leave, from the depot, on legs it can fly in the wind (`unflyable_legs`), with each such
+    robot's least demanding way there (its leg, or its inspection contour)."""
+    flyable = ~unflyable & np.isfinite(site_costs.cost)
+    reach = [_reached(flyable[k]) for k in range(len(mission.robots))]
+    for task in mission.tasks:
+        i = task.site
+        carriers = [
+            k
+            for k, robot in enumerate(mission.robots)
+            if task.measurement in robot.sensors and np.isfinite(site_costs.cost[k, 0, i])
+        ]
+        if not carriers or any(reach[k][i] for k in carriers):
+            continue  # no carrier at all is `problem_from_mission`'s to report
+        shown = [_least_demanding(mission, site_costs, wind, k, i) for k in carriers]
+        site = mission.sites[i].id
+        head = (
+            f"{_wind_name(wind)} is more than the airframe can fly against at cruise speed on "
+            f"every way to site {site} (task ({site}, {task.measurement})):"
+        )
+        raise InfeasibleError("\n".join(_listed(head, shown, max_lines)))
+
+
+def _reached(flyable: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Return the sites reached from the depot (site 0) over flyable legs."""
+    reached = np.zeros(flyable.shape[0], dtype=bool)
+    reached[0] = True
+    frontier = reached.copy()
+    while frontier.any():
+        frontier = flyable[frontier].any(axis=0) & ~reached
+        reached |= frontier
+    return reached
+
+
+def _least_demanding(
+    mission: Mission, site_costs: SiteCosts, wind: Wind, k: int, i: int
+) -> WindProblem:
+    """Return robot k's least demanding way into site i: its inspection contour when that is
+    what it cannot fly, else the leg into i that needs the least airspeed."""
+    robot = mission.robots[k]
+    available = max_airspeed_m_s(robot.airframe)
+    contour = contour_need_m_s(robot, wind)
+    sites = mission.sites
+    if contour > available:
+        return WindProblem("refuse", robot.id, sites[i].id, sites[i].id, contour, available)
+    needs = [
+        (leg_need_m_s(site_costs, mission, k, j, i, wind), j)
+        for j in range(len(sites))
+        if j != i and np.isfinite(site_costs.cost[k, j, i])
+    ]
+    need, j = min(needs)
+    return WindProblem("refuse", robot.id, sites[j].id, sites[i].id, need, available)
+
+
+def _wind_name(wind: Wind) -> str:
+    return f"a wind of {wind.speed_m_s:g} m/s from {wind.from_deg:g} deg"
+
+
+def _listed(head: str, problems: Sequence[WindProblem], max_lines: int) -> list[str]:
+    lines = [head, *(f"  {p}" for p in problems[:max_lines])]
+    if len(problems) > max_lines:
+        lines.append(f"  ... and {len(problems) - max_lines} more")
     return lines
 
 

@@ -49,6 +49,7 @@ from uavmrta.mission.schema import (
     MissionSpec,
     RectangleObstacle,
 )
+from uavmrta.mission.wind import Wind
 
 EXAMPLES = ("laugui",)
 """Missions shipped inside the package; ``laugui`` is the paper's scenario."""
@@ -368,6 +369,7 @@ def build_mission(
         source=source,
         sha256=sha256,
         locations=locations,
+        wind=None if spec.wind is None else Wind(**spec.wind.model_dump()),
     )
 
 

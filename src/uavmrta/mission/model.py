@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavmrta.mission.airframe import DEFAULT_INSPECTION_SPEED_M_S, F450_CLASS, Airframe
+from uavmrta.mission.wind import Wind
 
 Objective = Literal["minsum", "minmax"]
 Cell = tuple[int, int]
@@ -141,7 +142,8 @@ class Task:
 
 @dataclass(frozen=True, eq=False)
 class Mission:
-    """A validated mission. ``document`` is its normalised file form (see `to_document`)."""
+    """A validated mission. ``document`` is its normalised file form (see `to_document`);
+    ``wind`` the file's ``wind:`` block (None: calm air)."""
 
     name: str
     description: str
@@ -156,6 +158,7 @@ class Mission:
     source: str = "<memory>"
     sha256: str = ""
     locations: Mapping[str, str] = field(default_factory=dict)
+    wind: Wind | None = None
 
     @property
     def tasks(self) -> tuple[Task, ...]:

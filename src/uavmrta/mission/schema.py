@@ -23,6 +23,8 @@ from pydantic import (
     model_validator,
 )
 
+from uavmrta.mission.wind import MAX_WIND_SPEED_M_S, Turbulence
+
 FORMAT_VERSION = 1
 
 Identifier = Annotated[
@@ -341,6 +343,21 @@ class RobotSpec(_Strict):
     no_fly: list[Cell] = Field(default_factory=list, description="Cells this robot may not enter.")
 
 
+class WindSpec(_Strict):
+    """The mean wind at the flight altitude the mission is planned and flown in (``--wind``
+    overrides it); its legs are priced with it (docs/planning.md, "Wind")."""
+
+    speed_m_s: float = Field(ge=0, le=MAX_WIND_SPEED_M_S, description="Mean wind speed, m/s.")
+    from_deg: float = Field(
+        ge=0, le=360, description="Bearing it blows from, deg clockwise from north (90: east)."
+    )
+    turbulence: Turbulence = Field(
+        "wind",
+        description="Dryden turbulence flown on it: 'wind' (intensity from the speed), 'none', "
+        "'light', 'moderate' or 'severe'.",
+    )
+
+
 class MissionSpec(_Strict):
     """A whole mission file."""
 
@@ -354,6 +371,7 @@ class MissionSpec(_Strict):
     sites: list[SiteSpec] = Field(min_length=2)
     fleet: FleetSpec | None = None
     robots: list[RobotSpec] = Field(min_length=1)
+    wind: WindSpec | None = Field(None, description="Mean wind; none: calm air.")
     meta: dict[str, Any] | None = Field(
         None,
         description="Free-form: what made the file (a generator's arguments, say); kept, ignored.",

@@ -30,6 +30,7 @@ from uavmrta.errors import MissionError, PlanError
 from uavmrta.files import replace_non_finite, write_text_atomic
 from uavmrta.mission.load import mission_from_document
 from uavmrta.mission.model import Cell, Mission
+from uavmrta.mission.wind import Wind
 from uavmrta.planning.checker import CheckReport
 from uavmrta.planning.plan import Plan
 from uavmrta.planning.problem import OBJECTIVES, Objective, ProblemData
@@ -146,6 +147,7 @@ class MissionPlan:
         instance: the instance file of an instance plan.
         cost_model: "flight" when take-off, landing and inspections are priced, "transit" for
             the paper's model (`uavmrta.costs.flight`).
+        wind: the wind its legs were priced in (None: calm air, `uavmrta.costs.wind`).
         predicted: per robot the calm-air flight time and energy the flight model predicts, and
             the fleet's makespan, as `uavmrta.sim.predict` writes them (None: not predicted).
         checked: whether the independent checker passed this plan (against its mission, or
@@ -168,6 +170,7 @@ class MissionPlan:
     mission_sha256: str | None = None
     instance: str | None = None
     cost_model: CostModel = "transit"
+    wind: Wind | None = None
     predicted: Mapping[str, Any] | None = None
     checked: bool = False
 
@@ -182,11 +185,12 @@ class MissionPlan:
         mission: Mission | None = None,
         costs: SiteCosts | None = None,
         instance: str | None = None,
+        wind: Wind | None = None,
     ) -> MissionPlan:
         """Return the plan of a solver's result that passed the checker (``report.ok``).
 
         ``costs`` gives every leg its Dijkstra cell path (a mission plan); without it legs
-        carry costs only (an instance plan).
+        carry costs only (an instance plan). ``wind``: the one ``problem`` was priced in.
         """
         if not report.ok:
             raise ValueError("only a plan that passed the checker becomes a MissionPlan")
@@ -220,6 +224,7 @@ class MissionPlan:
             mission_sha256=mission.sha256 if mission is not None else None,
             instance=instance,
             cost_model=problem.cost_model,
+            wind=None if wind is None or wind.calm else wind,
             checked=True,
         )
 
@@ -303,6 +308,7 @@ class MissionPlan:
             "name": self.name,
             "objective": self.objective,
             **({"costs": self.cost_model} if self.cost_model != "transit" else {}),
+            **({"wind": self.wind.record()} if self.wind is not None else {}),
             "objective_value": self.objective_value,
             "total_cost": self.total_cost,
             "max_cost": self.max_cost,
@@ -408,6 +414,7 @@ class MissionPlan:
             mission_sha256=read.optional_string("mission_sha256", document.get("mission_sha256")),
             instance=read.optional_string("instance", document.get("instance")),
             cost_model=cast(CostModel, cost_model),
+            wind=read.wind("wind", document.get("wind")),
             predicted=None if predicted is None else read.prediction("predicted", predicted),
             checked=False,
         )
@@ -712,6 +719,12 @@ class _Reader:
             }
         checked["makespan_s"] = self.non_negative(f"{item}.makespan_s", entry.get("makespan_s"))
         return checked
+
+    def wind(self, item: str, value: object) -> Wind | None:
+        try:
+            return None if value is None else Wind.from_record(value)
+        except ValueError as exc:
+            self.fail(item, str(exc))
 
     def non_negative(self, item: str, value: object) -> float:
         number = self.number(item, value)

@@ -9,11 +9,22 @@ that robot can serve. Those are found here, where the costs are known, and repor
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from uavmrta.costs import SiteCosts, site_costs
 from uavmrta.costs.flight import COST_MODELS, CostModel, FlightCosts, flight_costs
+from uavmrta.costs.wind import (
+    flight_costs_in_wind,
+    penalised,
+    priced_transit,
+    require_reachable,
+    unflyable_legs,
+    unflyable_penalty,
+    wind_leg_factors,
+)
 from uavmrta.errors import MissionError
 from uavmrta.mission.model import Mission
+from uavmrta.mission.wind import Wind
 from uavmrta.planning.problem import Objective, ProblemData
 
 
@@ -22,17 +33,24 @@ def problem_from_mission(
     costs: SiteCosts | None = None,
     objective: Objective | None = None,
     cost_model: CostModel = "transit",
+    wind: Wind | None = None,
 ) -> tuple[ProblemData, SiteCosts]:
     """Return the problem of a mission and its site costs; raise MissionError if impossible.
 
     ``cost_model`` "flight" prices take-off, landing and each stop's inspection on top of the
-    transit (`uavmrta.costs.flight`); "transit" is the paper's model.
+    transit (`uavmrta.costs.flight`); "transit" is the paper's model. ``wind`` (None: the
+    mission's, `Mission.wind`) prices the legs (`_priced_in_wind`); `InfeasibleError` when it
+    leaves a task no robot can reach and leave on legs it can fly.
     """
     if cost_model not in COST_MODELS:
         raise ValueError(f"unknown cost model {cost_model!r}; models: {', '.join(COST_MODELS)}")
     costs = costs if costs is not None else site_costs(mission)
     flight = flight_costs(mission) if cost_model == "flight" else None
     objective = objective or mission.objective
+    wind = mission.wind if wind is None else wind
+    transit = costs.cost
+    if wind is not None and not wind.calm:
+        transit, flight = _priced_in_wind(mission, costs, wind, objective, flight)
     measurement_ids = tuple(m.id for m in mission.measurements)
     index = {q: n for n, q in enumerate(measurement_ids)}
     tasks = mission.tasks
@@ -46,7 +64,7 @@ def problem_from_mission(
     problem = ProblemData.build(
         name=mission.name,
         objective=objective,
-        cost=costs.cost,
+        cost=transit,
         carries=carries,
         task_site=np.array([t.site for t in tasks], dtype=np.int64),
         task_measurement=np.array([index[t.measurement] for t in tasks], dtype=np.int64),
@@ -64,6 +82,29 @@ def problem_from_mission(
             location=mission.where(f"sites[{site}]"),
         )
     return problem, costs
+
+
+def _priced_in_wind(
+    mission: Mission,
+    costs: SiteCosts,
+    wind: Wind,
+    objective: Objective,
+    flight: FlightCosts | None,
+) -> tuple[NDArray[np.float64], FlightCosts | None]:
+    """Return the transit costs and flight costs of a mission in a wind (docs/planning.md,
+    "Wind"): under MinSum each leg's energy factor (`uavmrta.costs.wind.wind_leg_factors`)
+    scales its transit, under MinMax the time stays (the airframe holds its ground speed);
+    the stops' energy is flown in the wind (`flight_costs_in_wind`). A leg a robot cannot fly
+    costs `unflyable_penalty`; a task no carrier of its sensor can reach is refused here."""
+    energy, margin = wind_leg_factors(mission, costs, wind)
+    unflyable = unflyable_legs(mission, wind, margin)
+    require_reachable(mission, costs, wind, unflyable)
+    transit = priced_transit(costs.cost, energy) if objective == "minsum" else costs.cost
+    if flight is not None:
+        flight = flight_costs_in_wind(flight, mission, wind)
+    service = flight.service_cost(objective) if flight is not None else np.zeros(1)
+    penalty = unflyable_penalty(transit, service, len(mission.tasks) + len(mission.robots))
+    return penalised(transit, unflyable, penalty), flight
 
 
 def _budget(mission: Mission, k: int, flight: FlightCosts | None, objective: Objective) -> float:

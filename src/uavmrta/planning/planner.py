@@ -18,6 +18,7 @@ from uavmrta.costs import SiteCosts
 from uavmrta.costs.flight import CostModel
 from uavmrta.errors import InfeasibleError
 from uavmrta.mission.model import Mission
+from uavmrta.mission.wind import Wind
 from uavmrta.planning.checker import CheckReport, check_plan
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.planning.mission_problem import problem_from_mission
@@ -115,12 +116,14 @@ def plan_problem(
     mission: Mission | None = None,
     costs: SiteCosts | None = None,
     instance: str | None = None,
+    wind: Wind | None = None,
     **params: Any,
 ) -> MissionPlan:
     """Return the checked plan of a problem (`solve`) as a `MissionPlan`.
 
     ``mission`` and ``costs`` (its Dijkstra paths) make it a mission plan the simulator can
-    fly; ``instance`` names the precomputed-cost file of an instance plan.
+    fly; ``instance`` names the precomputed-cost file of an instance plan; ``wind`` the wind
+    ``problem`` was priced in, which the plan records.
     """
     result, report = solve(
         problem,
@@ -132,7 +135,14 @@ def plan_problem(
         stop=stop,
     )
     return MissionPlan.from_solution(
-        problem, result, report, seed=seed, mission=mission, costs=costs, instance=instance
+        problem,
+        result,
+        report,
+        seed=seed,
+        mission=mission,
+        costs=costs,
+        instance=instance,
+        wind=wind,
     )
 
 
@@ -170,5 +180,6 @@ def plan_mission(
         stop=stop,
         mission=mission,
         costs=costs,
+        wind=mission.wind,
         **params,
     )

@@ -10,11 +10,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from uavmrta.errors import PlanError
+from uavmrta.costs.site_costs import SiteCosts
+from uavmrta.costs.wind import wind_check
+from uavmrta.errors import InfeasibleError, PlanError
 from uavmrta.mission.model import Mission
+from uavmrta.mission.wind import Wind
 from uavmrta.planning.checker import TOLERANCE, CheckReport, check_cell_paths, check_plan
 from uavmrta.planning.mission_problem import problem_from_mission
 from uavmrta.planning.problem import ProblemData
+
+#: The wind a plan that records none was priced in.
+CALM = Wind(0.0, 0.0)
 
 if TYPE_CHECKING:
     from uavmrta.planning.mission_plan import MissionPlan, RobotPlan
@@ -52,15 +58,21 @@ def verify_plan(
         mission = mission or plan.mission
         if mission is None:
             raise PlanError("embeds no mission: give the mission or an instance", location=source)
-        problem, _ = problem_from_mission(
-            mission, objective=plan.objective, cost_model=plan.cost_model
-        )
+        try:  # in the plan's wind (calm when it records none), whatever the mission's
+            problem, costs = problem_from_mission(
+                mission,
+                objective=plan.objective,
+                cost_model=plan.cost_model,
+                wind=plan.wind or CALM,
+            )
+        except InfeasibleError as exc:
+            raise PlanError(f"cannot be flown in its wind: {exc}", location=source) from None
         fault = _unknown_index(plan, problem.num_robots, problem.num_sites)
         if fault is not None:
             raise PlanError(
                 "names a robot or site index the mission does not have", item=fault, location=source
             )
-        path_violations = check_cell_paths(mission, plan)
+        path_violations = check_cell_paths(mission, plan) + _wind_violations(mission, costs, plan)
     model_violations: tuple[str, ...] = ()
     if problem.cost_model != plan.cost_model:
         model_violations = (
@@ -97,6 +109,18 @@ def verify_plan(
     return Verification(
         problem, report, model_violations + report.violations + entries + path_violations, expected
     )
+
+
+def _wind_violations(mission: Mission, costs: SiteCosts, plan: MissionPlan) -> tuple[str, ...]:
+    """Return the legs and contours the plan flies that its wind makes unflyable: priced at a
+    finite penalty (`uavmrta.costs.wind.unflyable_penalty`), they pass the cost check."""
+    if plan.wind is None:
+        return ()
+    routes = plan.solution.routes
+    if any(not 0 < i < len(mission.sites) for route in routes for i in route):
+        return ()  # the checker names those
+    problems = wind_check(mission, costs, plan.wind, routes[: len(mission.robots)])
+    return tuple(f"{p} in its wind" for p in problems if p.severity == "refuse")
 
 
 def _entry_violations(
