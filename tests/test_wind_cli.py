@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import re
 import textwrap
 
 import pytest
@@ -80,3 +82,110 @@ def test_turbulence_choices_are_the_simulators(laugui):
     assert gusts(laugui, Wind(6.0, 90.0), "none").sigma_m_s == (0.0, 0.0, 0.0)
     still = gusts(laugui, None, "moderate")  # turbulence alone, no mean wind
     assert still.mean_wind_enu_m_s == (0.0, 0.0, 0.0) and still.sigma_m_s[2] > 1.5
+
+
+def _write(tmp_path, sites, robots, connectivity=4, extra=""):
+    text = TINY.format(
+        connectivity=connectivity,
+        rows=textwrap.indent("\n".join(["....."] * 5), "    "),
+        sites="\n".join(f"  - {s}" for s in sites),
+        robots="\n".join(f"  - {r}" for r in robots),
+    )
+    path = tmp_path / "m.yaml"
+    path.write_text(text + extra)
+    return str(path)
+
+
+DEPOT, EAST = "{id: d, cell: [0, 0], depot: true}", "{id: e, cell: [4, 0], measurements: [m1]}"
+
+
+def test_plan_avoids_a_leg_one_robot_cannot_fly_when_another_can(monkeypatch, capsys, tmp_path):
+    # r1 holds 14.0 m/s of airspeed, d - e needs 14.5 into a 9.5 m/s east wind; r2 (45 deg tilt)
+    # holds more, at twice the cost per cell.
+    mission = _write(
+        tmp_path,
+        [DEPOT, EAST],
+        [
+            "{id: r1, sensors: [m1]}",
+            "{id: r2, sensors: [m1], cost_factor: 2, airframe: {max_tilt_deg: 45}}",
+        ],
+    )
+    out_file = tmp_path / "p.json"
+    args = ("plan", mission, "--out", str(out_file), "--wind", "9.5", "90")
+    code, _, err = run(monkeypatch, capsys, *args)
+    assert code == 0, err
+    assert "r1" not in err  # r1's leg is not flown: neither refused nor warned about
+    plan = json.loads(out_file.read_text())
+    assert [r["id"] for r in plan["robots"] if r["sites"]] == ["r2"]
+    assert plan["wind"] == {"speed_m_s": 9.5, "from_deg": 90.0}
+    code, out, _ = run(monkeypatch, capsys, "check", str(out_file))
+    assert code == 0 and "valid" in out
+
+
+@pytest.mark.parametrize("costs", ["flight", "transit"])
+def test_plan_refuses_after_solving_when_every_tour_flies_the_leg(
+    monkeypatch, capsys, tmp_path, costs
+):
+    # 8-connected, in a wind from the south-east: d - e and d - n need 13.5 m/s of airspeed,
+    # the diagonal e - n 14.5, more than the airframe holds; the one robot must fly all three.
+    # Under flight costs its battery budget breaks first, for the leg's penalty.
+    mission = _write(
+        tmp_path,
+        [DEPOT, EAST, "{id: n, cell: [0, 4], measurements: [m2]}"],
+        ["{id: r1, sensors: [m1, m2]}"],
+        connectivity=8,
+    )
+    out_file = tmp_path / "p.json"
+    args = ("plan", mission, "--out", str(out_file), "--wind", "9.5", "135", "--costs", costs)
+    code, _, err = run(monkeypatch, capsys, *args)
+    assert code == 3 and not out_file.exists()
+    assert "1 leg(s) the plan flies" in err
+    assert re.search(r"robot r1 leg (e - n|n - e): needs 14\.50 m/s", err)
+
+
+def test_the_missions_wind_block_prices_the_plan_and_the_option_wins(monkeypatch, capsys, tmp_path):
+    block = "wind: {speed_m_s: 6, from_deg: 90, turbulence: light}\n"
+    mission = _write(tmp_path, [DEPOT, EAST], ["{id: r1, sensors: [m1]}"], extra=block)
+    out_file = tmp_path / "p.json"
+    assert run(monkeypatch, capsys, "plan", mission, "--out", str(out_file))[0] == 0
+    windy = json.loads(out_file.read_text())
+    assert windy["wind"] == {"speed_m_s": 6.0, "from_deg": 90.0}
+    assert (
+        run(monkeypatch, capsys, "plan", mission, "--out", str(out_file), "--wind", "0", "0")[0]
+        == 0
+    )
+    calm = json.loads(out_file.read_text())
+    assert "wind" not in calm and calm["objective_value"] < windy["objective_value"]
+    calm["wind"] = windy["wind"]  # a calm plan claiming the wind: its costs are the calm ones
+    out_file.write_text(json.dumps(calm))
+    code, _, err = run(monkeypatch, capsys, "check", str(out_file))
+    assert code == 1 and "leg costs are not c(i, i', k)" in err
+
+
+@pytest.mark.parametrize(
+    ("block", "item"),
+    [
+        ("{speed_m_s: 50, from_deg: 0}", "wind.speed_m_s"),
+        ("{speed_m_s: 5, from_deg: 400}", "wind.from_deg"),
+        ("{speed_m_s: 5, from_deg: 0, turbulence: gale}", "wind.turbulence"),
+        ("{speed_m_s: 5, from_deg: 0, gusts: 3}", "wind.gusts"),
+        ("{from_deg: 0}", "wind.speed_m_s"),
+    ],
+)
+def test_validate_names_a_bad_wind_block(monkeypatch, capsys, tmp_path, block, item):
+    mission = _write(tmp_path, [DEPOT, EAST], ["{id: r1, sensors: [m1]}"], extra=f"wind: {block}\n")
+    code, _, err = run(monkeypatch, capsys, "validate", mission)
+    assert code == 2 and item in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_flight_flies_the_missions_wind_unless_told_otherwise(make_tiny):
+    mission = make_tiny(
+        ".....",
+        [DEPOT, EAST],
+        ["{id: r1, sensors: [m1]}"],
+        extra="wind: {speed_m_s: 6, from_deg: 90, turbulence: none}\n",
+    )
+    assert mission.wind == Wind(6.0, 90.0, "none")
+    assert gusts(mission, None, None) == GustParams.for_mission(mission, 6.0, 90.0, "none")
+    assert gusts(mission, None, "light") == GustParams.for_mission(mission, 6.0, 90.0, "light")
+    assert gusts(mission, Wind(3.0, 0.0), None) == GustParams.for_mission(mission, 3.0, 0.0)

@@ -153,12 +153,17 @@ def plan(
         sys.exit(ExitCode.INTERRUPTED)
     except InfeasibleError as exc:
         if not stop.is_set():
+            from uavmrta.planning.plan import Plan
+
+            if loaded is not None and costs is not None and isinstance(exc.best, Plan):
+                # Over a budget for the penalty of a leg the wind forbids: say which leg.
+                check_wind(loaded, costs, wind, exc.best.routes)
             raise
         # Stopped before the search reached the budgets: not a verdict on the mission (exit 3).
         err.print(f"interrupted: no plan within every budget found yet; {escape(str(exc))}")
         sys.exit(ExitCode.INTERRUPTED)
     if loaded is not None and costs is not None:
-        check_wind(loaded, costs, result)
+        check_wind(loaded, costs, wind, result.solution.routes)
         from uavmrta.sim.predict import predicted_plan
 
         result = predicted_plan(result)

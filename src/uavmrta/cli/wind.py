@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 import click
@@ -16,7 +16,6 @@ if TYPE_CHECKING:
     from uavmrta.costs.site_costs import SiteCosts
     from uavmrta.mission.model import Mission
     from uavmrta.mission.wind import Wind
-    from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.sim.dynamics import GustParams
 
 Decorator = Callable[[Callable[..., Any]], Callable[..., Any]]
@@ -82,14 +81,15 @@ def gusts(mission: Mission, wind: Wind | None, turbulence: str | None) -> GustPa
     return GustParams.for_mission(mission, speed, from_deg, level)  # type: ignore[arg-type]
 
 
-def check_wind(mission: Mission, costs: SiteCosts, plan: MissionPlan) -> None:
-    """``plan`` in a wind: print a warning per marginal leg or contour the plan flies; raise
-    `InfeasibleError` (exit 3) naming every one its airframe cannot fly (the solvers avoid
-    those, `uavmrta.costs.wind.unflyable_penalty`, so only when no plan does)."""
+def check_wind(
+    mission: Mission, costs: SiteCosts, wind: Wind | None, routes: Sequence[Sequence[int]]
+) -> None:
+    """``plan`` in a wind: print a warning per marginal leg or contour the plan's ``routes``
+    fly; raise `InfeasibleError` (exit 3) naming every one its airframe cannot fly (the solvers
+    avoid those, `uavmrta.costs.wind.unflyable_penalty`, so only when no plan does)."""
     from uavmrta.costs.wind import require_flyable
 
-    if plan.wind is None:
+    if wind is None or wind.calm:
         return
-    routes = plan.solution.routes
-    for n, line in enumerate(require_flyable(mission, costs, plan.wind, tours=routes)):
+    for n, line in enumerate(require_flyable(mission, costs, wind, tours=routes)):
         err.print(("[yellow]warning:[/yellow] " if n == 0 else "") + escape(line), soft_wrap=True)

@@ -332,11 +332,14 @@ def require_reachable(
     *,
     max_lines: int = 20,
 ) -> None:
-    """Raise `InfeasibleError` naming the first task no robot carrying its sensor can reach and
-    leave, from the depot, on legs it can fly in the wind (`unflyable_legs`), with each such
-    robot's least demanding way there (its leg, or its inspection contour)."""
-    flyable = ~unflyable & np.isfinite(site_costs.cost)
-    reach = [_reached(flyable[k]) for k in range(len(mission.robots))]
+    """Raise `InfeasibleError` naming the first task no robot carrying its sensor can fly to and
+    back from the depot in the wind (`unflyable_legs`), with what each such robot cannot fly
+    (its leg from the depot, or its inspection contour).
+
+    The direct round trip is what a robot's budget is checked on (`ProblemData.capable`), so a
+    site reached only through others is refused here too: its legs are the Dijkstra paths of
+    calm air, and a detour around the wind is not one of them.
+    """
     for task in mission.tasks:
         i = task.site
         carriers = [
@@ -344,46 +347,30 @@ def require_reachable(
             for k, robot in enumerate(mission.robots)
             if task.measurement in robot.sensors and np.isfinite(site_costs.cost[k, 0, i])
         ]
-        if not carriers or any(reach[k][i] for k in carriers):
+        if not carriers or any(not unflyable[k, 0, i] for k in carriers):
             continue  # no carrier at all is `problem_from_mission`'s to report
-        shown = [_least_demanding(mission, site_costs, wind, k, i) for k in carriers]
+        shown = [_refused_way(mission, site_costs, wind, k, i) for k in carriers]
         site = mission.sites[i].id
         head = (
             f"{_wind_name(wind)} is more than the airframe can fly against at cruise speed on "
-            f"every way to site {site} (task ({site}, {task.measurement})):"
+            f"the way to site {site} (task ({site}, {task.measurement})):"
         )
         raise InfeasibleError("\n".join(_listed(head, shown, max_lines)))
 
 
-def _reached(flyable: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Return the sites reached from the depot (site 0) over flyable legs."""
-    reached = np.zeros(flyable.shape[0], dtype=bool)
-    reached[0] = True
-    frontier = reached.copy()
-    while frontier.any():
-        frontier = flyable[frontier].any(axis=0) & ~reached
-        reached |= frontier
-    return reached
-
-
-def _least_demanding(
+def _refused_way(
     mission: Mission, site_costs: SiteCosts, wind: Wind, k: int, i: int
 ) -> WindProblem:
-    """Return robot k's least demanding way into site i: its inspection contour when that is
-    what it cannot fly, else the leg into i that needs the least airspeed."""
+    """Return what robot k cannot fly on its way to site i: its inspection contour, else its
+    leg from the depot."""
     robot = mission.robots[k]
     available = max_airspeed_m_s(robot.airframe)
     contour = contour_need_m_s(robot, wind)
     sites = mission.sites
     if contour > available:
         return WindProblem("refuse", robot.id, sites[i].id, sites[i].id, contour, available)
-    needs = [
-        (leg_need_m_s(site_costs, mission, k, j, i, wind), j)
-        for j in range(len(sites))
-        if j != i and np.isfinite(site_costs.cost[k, j, i])
-    ]
-    need, j = min(needs)
-    return WindProblem("refuse", robot.id, sites[j].id, sites[i].id, need, available)
+    need = leg_need_m_s(site_costs, mission, k, 0, i, wind)
+    return WindProblem("refuse", robot.id, sites[0].id, sites[i].id, need, available)
 
 
 def _wind_name(wind: Wind) -> str:

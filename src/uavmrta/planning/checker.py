@@ -19,6 +19,9 @@ from uavmrta.planning.plan import Plan, objective_value
 from uavmrta.planning.problem import ProblemData
 
 if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
     from uavmrta.planning.mission_plan import MissionPlan
 
 TOLERANCE = 1e-6
@@ -115,12 +118,16 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= TOLERANCE * max(1.0, abs(a), abs(b))
 
 
-def check_cell_paths(mission: Mission, plan: MissionPlan) -> tuple[str, ...]:
+def check_cell_paths(
+    mission: Mission, plan: MissionPlan, priced: NDArray[np.float64] | None = None
+) -> tuple[str, ...]:
     """Return what is wrong with the cell paths of a mission plan's legs.
 
     Each leg must run from its origin site's cell to its target's, one move at a time between
     neighbours the mission's connectivity allows (a diagonal never cutting an obstacle corner),
     on cells free for that robot, and cost what its moves cost: the simulator flies these paths.
+    ``priced[k, i, j]`` (a wind's, `uavmrta.costs.wind`) multiplies what robot k's moves on leg
+    i -> j cost.
     """
     grid = mission.grid
     v: list[str] = []
@@ -161,6 +168,7 @@ def check_cell_paths(mission: Mission, plan: MissionPlan) -> tuple[str, ...]:
                     break
                 total += (math.sqrt(2.0) if diagonal else 1.0) * robot.cost_factor
             else:
+                total *= 1.0 if priced is None else float(priced[k, leg.origin, leg.target])
                 if abs(total - leg.cost) > TOLERANCE * max(1.0, total):
                     v.append(f"{name} costs {leg.cost:g}; its cells cost {total:g}")
     return tuple(v)

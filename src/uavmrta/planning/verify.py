@@ -10,6 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+from numpy.typing import NDArray
+
 from uavmrta.costs.site_costs import SiteCosts
 from uavmrta.costs.wind import wind_check
 from uavmrta.errors import InfeasibleError, PlanError
@@ -72,7 +75,9 @@ def verify_plan(
             raise PlanError(
                 "names a robot or site index the mission does not have", item=fault, location=source
             )
-        path_violations = check_cell_paths(mission, plan) + _wind_violations(mission, costs, plan)
+        priced = None if plan.wind is None else _wind_priced(problem, costs)
+        path_violations = check_cell_paths(mission, plan, priced)
+        path_violations += _wind_violations(mission, costs, plan)
     model_violations: tuple[str, ...] = ()
     if problem.cost_model != plan.cost_model:
         model_violations = (
@@ -109,6 +114,13 @@ def verify_plan(
     return Verification(
         problem, report, model_violations + report.violations + entries + path_violations, expected
     )
+
+
+def _wind_priced(problem: ProblemData, costs: SiteCosts) -> NDArray[np.float64]:
+    """Return what the wind multiplies each leg's calm-air cost by, in ``problem``."""
+    calm = costs.cost
+    usable = np.isfinite(calm) & (calm > 0.0)
+    return np.divide(problem.transit, calm, out=np.ones_like(calm), where=usable)
 
 
 def _wind_violations(mission: Mission, costs: SiteCosts, plan: MissionPlan) -> tuple[str, ...]:
