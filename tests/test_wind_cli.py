@@ -189,3 +189,17 @@ def test_a_flight_flies_the_missions_wind_unless_told_otherwise(make_tiny):
     assert gusts(mission, None, None) == GustParams.for_mission(mission, 6.0, 90.0, "none")
     assert gusts(mission, None, "light") == GustParams.for_mission(mission, 6.0, 90.0, "light")
     assert gusts(mission, Wind(3.0, 0.0), None) == GustParams.for_mission(mission, 3.0, 0.0)
+
+
+def test_simulate_flies_the_wind_the_plan_was_priced_in(monkeypatch, capsys, tmp_path):
+    plan_file, logs = tmp_path / "p.json", tmp_path / "logs"
+    mission = str(_mission_file(tmp_path))
+    run(monkeypatch, capsys, "plan", mission, "--out", str(plan_file), "--wind", "3", "45")
+    assert json.loads(plan_file.read_text())["wind"] == {"speed_m_s": 3.0, "from_deg": 45.0}
+    code, out, _ = run(monkeypatch, capsys, "simulate", str(plan_file), "--out", str(logs))
+    assert code == 0 and "flying in a 3 m/s wind from 45 deg (the plan's)" in out
+    code, out, _ = run(
+        monkeypatch, capsys, "simulate", str(plan_file), "--out", str(logs), "--overwrite",
+        "--wind", "0", "0",
+    )  # fmt: skip
+    assert code == 0 and "flying in a" not in out

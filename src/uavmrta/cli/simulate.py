@@ -39,8 +39,16 @@ def simulate(
 
     plan, mission = MissionPlan.load_flyable(plan_path, "flown")
     output_folder(out_dir, FLIGHT_LOGS, overwrite)
+    # The wind flown: the option's, else the one the plan was priced in, else the mission's.
+    flown_wind = wind or plan.wind or mission.wind
+    if flown_wind is not None and not flown_wind.calm:
+        source = "--wind" if wind else ("the plan's" if plan.wind else "the mission's")
+        out.print(
+            f"flying in a {flown_wind.speed_m_s:g} m/s wind from {flown_wind.from_deg:g} deg "
+            f"({source})"
+        )
     with err.status("flying the plan..."):
-        result = fly(plan, seed=seed, wind=gusts(mission, wind, turbulence))
+        result = fly(plan, seed=seed, wind=gusts(mission, flown_wind, turbulence))
     written = result.save(out_dir)
     table = Table(title=f"simulation of {plan_path}", title_justify="left")
     for column in ("robot", "status", "tasks", "flight time s", "energy Wh", "planned cost"):
