@@ -12,6 +12,7 @@ from uavmrta.mission.geo import GeoOrigin, enu_to_geodetic, separation_m
 from uavmrta.sim.avoidance import (
     GOAL_PUSH_M_S,
     clip_push_to_free,
+    inside_another_sphere,
     repulsion_magnitude,
     repulsive_velocity,
     repulsive_velocity_geodetic,
@@ -239,3 +240,19 @@ def test_a_uav_lands_on_a_pad_within_the_field_of_an_obstacle() -> None:
     assert flight.summary["obstacle_incursion_steps"] == 0
     track = flight.timeseries["r1"]
     assert math.hypot(track.east_m[-1] - 55.0, track.north_m[-1] - 55.0) < 1.0  # on the pad
+
+
+def test_inside_another_sphere_uses_the_guarding_uavs_radius_and_skips_inactive_ones() -> None:
+    # 0 and 1 are 8 m apart, 2 is 12 m from 1, 3 sits on 0 but is inactive (landed).
+    p = np.array([[0.0, 0.0, 30.0], [8.0, 0.0, 30.0], [8.0, 12.0, 30.0], [0.0, 0.0, 30.0]])
+    assert inside_another_sphere(p, 10.0, [True, True, True, False]).tolist() == [
+        True, True, False, False,
+    ]  # fmt: skip
+    # Pair (i, j) uses r_j's D-bar: with 2 guarding 13 m, 1 is inside its sphere, not 2 in 1's.
+    pair = [False, True, True, False]
+    assert inside_another_sphere(p, [10.0, 10.0, 13.0, 10.0], pair).tolist() == [
+        False, True, False, False,
+    ]  # fmt: skip
+    assert inside_another_sphere(p, [10.0, 13.0, 10.0, 10.0], pair).tolist() == [
+        False, False, True, False,
+    ]  # fmt: skip

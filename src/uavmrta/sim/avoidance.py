@@ -140,6 +140,48 @@ def repulsive_velocity(
     return out
 
 
+def inside_another_sphere(
+    positions_enu: ArrayLike,
+    safety_distance_m: ArrayLike = DEFAULT_SAFETY_DISTANCE_M,
+    active: ArrayLike | None = None,
+) -> NDArray[np.bool_]:
+    """Return which UAVs are inside another active UAV's guarded sphere, (N,): those its
+    field pushes (`repulsive_velocity`, UAV pairs only).
+
+    Args:
+        positions_enu: the UAVs' (measured) positions, ENU m, shape (N, 3).
+        safety_distance_m: D-bar_j, m, scalar or (N,): UAV i is inside r_j's sphere when
+            their 3-D distance is below r_j's value.
+        active: (N,) mask of UAVs that take part (None: all); an inactive UAV is inside none
+            and guards none.
+    """
+    p = np.ascontiguousarray(positions_enu, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"positions_enu must have shape (N, 3), got {p.shape}")
+    n = p.shape[0]
+    d_bar = np.ascontiguousarray(np.broadcast_to(np.asarray(safety_distance_m, dtype=float), (n,)))
+    act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+    out = np.zeros(n, dtype=bool)
+    _inside_kernel(p, d_bar, np.ascontiguousarray(act.reshape(n)), out)
+    return out
+
+
+@njit(cache=True)
+def _inside_kernel(
+    p: FloatArray, d_bar: FloatArray, act: NDArray[np.bool_], out: NDArray[np.bool_]
+) -> None:  # pragma: no cover - compiled
+    n = p.shape[0]
+    for i in range(n):
+        if not act[i]:
+            continue
+        for j in range(n):
+            if j != i and act[j]:
+                dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+                if dx * dx + dy * dy + dz * dz < d_bar[j] * d_bar[j]:
+                    out[i] = True
+                    break
+
+
 def repulsive_velocity_geodetic(
     lat_deg: ArrayLike,
     lon_deg: ArrayLike,

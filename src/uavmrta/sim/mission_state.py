@@ -187,14 +187,21 @@ class MissionState:
         return self.phase == _DONE
 
     def transitions_due(
-        self, position: FloatArray, landed: NDArray[np.bool_], due: NDArray[np.bool_]
+        self,
+        position: FloatArray,
+        landed: NDArray[np.bool_],
+        due: NDArray[np.bool_],
+        crowded: NDArray[np.bool_] | None = None,
     ) -> None:
-        """Set ``due`` to which UAVs `advance` would move on at the measured ``position``."""
+        """Set ``due`` to which UAVs `advance` would move on at the measured ``position``;
+        ``crowded`` (N,) tells which are inside another UAV's guarded sphere (None: none)."""
         p = self.params
+        near = np.zeros(self.n, dtype=bool) if crowded is None else crowded
         _transition_due(
             self.phase, position, landed, self.goal, self.ref, self.coefficients, self.beta,
-            self.turned, self.last, self.has_stop, self.hold_radius, p.altitude_tolerance_m,
-            p.waypoint_acceptance_m, p.arrival_tolerance_m, due,
+            self.turned, self.last, self.has_stop, self.hold_radius, near,
+            p.altitude_tolerance_m, p.waypoint_acceptance_m, p.safety_distance_m,
+            p.arrival_tolerance_m, due,
         )  # fmt: skip
 
     def setpoints(
@@ -217,7 +224,13 @@ class MissionState:
         )  # fmt: skip
 
     def advance(
-        self, i: int, position: FloatArray, landed: bool, t: float, energy_wh: float
+        self,
+        i: int,
+        position: FloatArray,
+        landed: bool,
+        t: float,
+        energy_wh: float,
+        crowded: bool = False,
     ) -> bool:
         """Move UAV i's mission on from its measured position; return if its phase changed.
 
@@ -227,8 +240,10 @@ class MissionState:
             landed: whether it is on the ground.
             t: the time, s.
             energy_wh: the energy it has used so far, Wh.
+            crowded: whether it is inside another UAV's guarded sphere (D-bar), whose push
+                can hold it off a waypoint (see `_pass_crowded_waypoint`).
         """
-        changed = self._advance(i, position, landed, t, energy_wh)
+        changed = self._advance(i, position, landed, t, energy_wh, crowded)
         self._refresh(i)
         return changed
 
@@ -271,7 +286,7 @@ class MissionState:
         self.status[i], self.end_t[i] = status, t
 
     def _advance(
-        self, i: int, position: FloatArray, landed: bool, t: float, energy_wh: float
+        self, i: int, position: FloatArray, landed: bool, t: float, energy_wh: float, crowded: bool
     ) -> bool:
         mission, p = self.mission, self.params
         events = self.events
@@ -293,6 +308,8 @@ class MissionState:
             if not last:
                 if horizontal <= p.waypoint_acceptance_m:
                     self.waypoint[i] += 1
+                elif crowded and horizontal <= p.safety_distance_m:
+                    self._pass_crowded_waypoint(i, position)
                 return False
             if self.leg[i] < len(route.stops):
                 site_index = route.stops[self.leg[i]][0]
@@ -363,13 +380,31 @@ class MissionState:
         # Re-shortcut from where the UAV actually is (a contour point, not the site centre the leg
         # was smoothed from): the farthest waypoint it sees with clearance, else back over the
         # leg's first point (the site centre, or the pad), whose segments were checked.
-        wps = self.routes[i].legs[self.leg[i]].waypoints
-        self.waypoint[i] = 0
-        for j in range(wps.shape[0] - 1, 0, -1):
-            if segment_clearance_ok(self.mission.grid, position[:2], wps[j], self.clearance_m):
-                self.waypoint[i] = j
-                break
+        j = self._farthest_visible(i, position, 1)
+        self.waypoint[i] = 0 if j is None else j
         self.phase[i] = Phase.TRANSIT
+
+    def _pass_crowded_waypoint(self, i: int, position: FloatArray) -> None:
+        # A waypoint before the leg's end is a via point: it only keeps the path clear of the
+        # blocked cells. Another UAV's field can hold UAV i off it for minutes: two UAVs flying
+        # to one via point at once (leaving pads beside a wall, all routes pass the depot's
+        # centre) balance at D = 2 x 3.7 m, orbiting it, each outside the 3 m acceptance
+        # (clearance-2, robots r2 and r3: 190 s). Inside a neighbour's sphere, within D-bar of
+        # the via point, UAV i moves on as soon as it sees a later waypoint with the route's
+        # clearance, the re-shortcut of `_start_leg`; with no neighbour near, the waypoint is
+        # switched at the acceptance distance as `sim.predict` prices it.
+        j = self._farthest_visible(i, position, self.waypoint[i] + 1)
+        if j is not None:
+            self.waypoint[i] = j
+
+    def _farthest_visible(self, i: int, position: FloatArray, first: int) -> int | None:
+        # The last waypoint from ``first`` on of UAV i's leg that a segment from ``position``
+        # reaches with the route's clearance from blocked cells (None: none does).
+        wps = self.routes[i].legs[self.leg[i]].waypoints
+        for j in range(wps.shape[0] - 1, first - 1, -1):
+            if segment_clearance_ok(self.mission.grid, position[:2], wps[j], self.clearance_m):
+                return j
+        return None
 
     def _start_hold(self, i: int, hold_xy: FloatArray, t: float, energy_wh: float) -> None:
         self.holding[i] = True
@@ -439,8 +474,10 @@ def _transition_due(
     last: NDArray[np.bool_],
     has_stop: NDArray[np.bool_],
     hold_radius: FloatArray,
+    crowded: NDArray[np.bool_],
     altitude_tolerance_m: float,
     waypoint_acceptance_m: float,
+    crowd_reach_m: float,
     arrival_tolerance_m: float,
     due: NDArray[np.bool_],
 ) -> None:  # pragma: no cover - compiled
@@ -453,8 +490,10 @@ def _transition_due(
             ok = abs(z - goal[i, 2]) <= altitude_tolerance_m
         elif ph == 1:  # TRANSIT
             horizontal = math.hypot(goal[i, 0] - x, goal[i, 1] - y)
-            if not last[i]:
-                ok = horizontal <= waypoint_acceptance_m
+            if not last[i]:  # reached, or maybe passable (`_pass_crowded_waypoint`)
+                ok = horizontal <= waypoint_acceptance_m or (
+                    crowded[i] and horizontal <= crowd_reach_m
+                )
             elif has_stop[i] and hold_radius[i] < 0.0:
                 ok = False  # waiting for the site: `site_holds.update_holds` releases it
             elif has_stop[i]:

@@ -36,7 +36,11 @@ from uavmrta.mission.airframe import STANDARD_GRAVITY_M_S2
 from uavmrta.mission.geo import GeoOrigin
 from uavmrta.mission.model import Mission
 from uavmrta.planning.mission_plan import MissionPlan
-from uavmrta.sim.avoidance import clip_push_to_free, repulsive_velocity
+from uavmrta.sim.avoidance import (
+    clip_push_to_free,
+    inside_another_sphere,
+    repulsive_velocity,
+)
 from uavmrta.sim.battery import Battery, VoltageMonitor
 from uavmrta.sim.control import CascadedController, ControllerGains
 from uavmrta.sim.dynamics import AttitudeCommand, GustParams, MultirotorDynamics
@@ -262,11 +266,13 @@ class FlightCore:
             ms.remote_sites = dict(neighbours.sites)
             yield_sites(ms, mp, t, battery.energy_used_wh)
             update_holds(ms, t, battery.energy_used_wh)
-        ms.transitions_due(mp, dyn.landed, flags)
+        crowded = self._crowded(mp, ~(dyn.landed | off), neighbours)
+        ms.transitions_due(mp, dyn.landed, flags, crowded)
         if flags.any():
             energy_wh = battery.energy_used_wh
             for i in np.flatnonzero(flags).tolist():
-                if ms.advance(i, mp[i], bool(dyn.landed[i]), t, float(energy_wh[i])):
+                landed_i, crowded_i = bool(dyn.landed[i]), bool(crowded[i])
+                if ms.advance(i, mp[i], landed_i, t, float(energy_wh[i]), crowded_i):
                     for idx, ctrl in controllers:
                         ctrl.reset(idx == i)
             update_holds(ms, t, energy_wh)
@@ -390,6 +396,18 @@ class FlightCore:
             },
         }
         return FlightResult(timeseries, ms.legs, events, summary, routes)
+
+    def _crowded(
+        self, position: FloatArray, active: NDArray[np.bool_], neighbours: Neighbours | None
+    ) -> NDArray[np.bool_]:
+        # Which UAVs flown here are inside the guarded sphere of another, flown here or heard:
+        # they may pass a via point its push holds them off (`MissionState.advance`).
+        d_bar = self.params.safety_distance_m
+        if neighbours is None or len(neighbours) == 0:
+            return inside_another_sphere(position, d_bar, active)
+        both = np.concatenate([position, neighbours.position_enu])
+        both_active = np.concatenate([active, neighbours.active])
+        return inside_another_sphere(both, d_bar, both_active)[: self.n]
 
     def _clipped(self, position: FloatArray, push: FloatArray) -> FloatArray:
         # The field's push, without the components that point into an obstacle cell or off the
