@@ -186,7 +186,7 @@ def report(outcomes: list[MissionOutcome], details: Path | None) -> None:
         e = np.array([v for o in outcomes for v in o.phase_err[f"{kind} Wh"]])
         print(f"| {kind} | {t.mean():+.2f} | {t.std():.2f} | {e.mean():+.3f} | {e.std():.3f} |")
     w = np.array([v for o in outcomes for v in o.waits])
-    print(f"| wait (not predicted) | {-w.mean():+.2f} | {w.std():.2f} | | |")
+    print(f"| (flown waits: mean {w.mean():.2f} s, sd {w.std():.2f} s) | | | | |")
     judged = [(o.name, o.bottleneck) for o in outcomes if o.bottleneck is not None]
     right = sum(b[0] for _, b in judged)
     ties = sum(b[1] for _, b in judged)

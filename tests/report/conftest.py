@@ -20,3 +20,10 @@ def run_dir(tmp_path_factory, laugui) -> Path:
 @pytest.fixture(scope="session")
 def summary(run_dir) -> dict:
     return json.loads((run_dir / "summary.json").read_text())
+
+
+@pytest.fixture(scope="session")
+def flight_summary(tmp_path_factory, laugui) -> dict:
+    """`uavmrta run` as the quick start runs it: flight costs (the default)."""
+    out = tmp_path_factory.mktemp("run-flight")
+    return run_experiments(laugui, out, seed=0)

@@ -236,3 +236,20 @@ def test_run_says_what_each_cost_model_decides(summary):
     lines = cost_model_lines(summary)
     assert lines[0].startswith("transit costs (flown): MinSum on r3+r4 (objective 68")
     assert lines[1].startswith("flight costs (planned only): ")
+
+
+def test_under_flight_costs_the_report_separates_transit_from_the_whole_flight(flight_summary):
+    assert flight_summary["cost_model"] == "flight"
+    for objective in ("minsum", "minmax"):
+        numbers = flight_summary["experiments"][objective]
+        rate = numbers["wh_per_cost_unit_transit"]
+        for entry in numbers["robots"].values():
+            # The transit bar prices the legs only; the route cost also holds the service.
+            transit_cost = entry["predicted_transit_energy_wh"] / rate
+            assert transit_cost < entry["planned_cost"]
+            # The plan's own prediction of the whole flight is within a few % of the flight.
+            predicted = entry["predicted_whole_mission_time_s"]
+            assert predicted == pytest.approx(entry["whole_mission_time_s"], rel=0.05)
+    # With the service priced, cost tracks the whole mission, not only the transit.
+    assert flight_summary["whole_mission_energy_cost_r"] > 0.99
+    assert flight_summary["whole_mission_time_cost_r"] > 0.99

@@ -124,3 +124,32 @@ def test_document_lists_each_robot_and_the_makespan(one_site: MissionPlan) -> No
     assert document["makespan_s"] == prediction.robot("r1").time_s
     with pytest.raises(KeyError):
         prediction.robot("r9")
+
+
+def test_a_robot_reaching_a_held_site_waits_for_the_inspection_to_end():
+    from uavmrta.sim.predict import PhasePrediction, RobotPrediction, site_waits
+
+    def robot(name, transit_s, site):
+        return RobotPrediction(
+            name,
+            (
+                PhasePrediction("takeoff", 0, 0, 10.0, 0.5),
+                PhasePrediction("transit", 0, site, transit_s, 0.2),
+                PhasePrediction("inspect", site, site, 30.0, 1.0),
+                PhasePrediction("transit", site, 0, 5.0, 0.2),
+                PhasePrediction("landing", 0, 0, 20.0, 0.8),
+            ),
+        )
+
+    first, second, elsewhere = robot("r1", 5.0, 3), robot("r2", 12.0, 3), robot("r3", 5.0, 4)
+    out = site_waits([first, second, elsewhere], [180.0, 180.0, 180.0])
+    assert out[0] == first and out[2] == elsewhere  # the first there, and another site: no wait
+    wait = [p for p in out[1].phases if p.kind == "wait"]
+    # r1 holds site 3 from 15 s to 45 s; r2 arrives at 22 s and waits 23 s, hovering.
+    assert len(wait) == 1 and wait[0].time_s == pytest.approx(23.0)
+    assert wait[0].energy_wh == pytest.approx(180.0 * 23.0 / 3600.0)
+    assert out[1].time_s == pytest.approx(second.time_s + 23.0)
+    # A tie goes to the robot listed first.
+    tied = site_waits([robot("r1", 5.0, 3), robot("r2", 5.0, 3)], [180.0, 180.0])
+    assert [p.kind for p in tied[0].phases].count("wait") == 0
+    assert [p.time_s for p in tied[1].phases if p.kind == "wait"] == [pytest.approx(30.0)]

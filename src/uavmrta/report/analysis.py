@@ -261,8 +261,16 @@ def experiment_numbers(plan: MissionPlan, logs: FlightLogs) -> dict[str, Any]:
             robot: {
                 "sites": list(transit[robot].sites),
                 "planned_cost": planned[robot],
-                "predicted_transit_energy_wh": planned[robot] * rate["energy"],
-                "predicted_transit_time_s": planned[robot] * rate["time"],
+                # The legs' transit cost (the route cost less any priced service) at the rate.
+                "predicted_transit_energy_wh": float(transit[robot].cost[-1]) * rate["energy"],
+                "predicted_transit_time_s": float(transit[robot].cost[-1]) * rate["time"],
+                # The plan's own calm-air prediction of the whole flight (None: it has none).
+                **{
+                    f"predicted_whole_mission_{key}": (
+                        float(predicted_time[robot][key]) if robot in predicted_time else None
+                    )
+                    for key in ("energy_wh", "time_s")
+                },
                 "whole_mission_energy_wh": float(robots[robot]["energy_wh"]),
                 "whole_mission_time_s": whole_time[robot],
                 "transit_energy_wh": float(transit[robot].energy_wh[-1]),

@@ -362,16 +362,23 @@ def planned_flown_figure(
     numbers: Mapping[str, Any], quantity: str, title: str, colours: Mapping[str, str]
 ) -> Figure:
     """Return, per robot, bars of the transit predicted (planned cost x the fitted rate), the
-    transit flown and the whole mission flown, for ``quantity`` 'energy' or 'time'.
+    transit flown, the whole mission predicted (the plan's calm-air prediction, when it carries
+    one) and the whole mission flown, for ``quantity`` 'energy' or 'time'.
 
     ``numbers`` is one experiment of the run summary (`analysis.experiment_numbers`). The gap
-    between the last two bars is what the transit-only cost does not price.
+    between the transit bars and the whole-mission ones is what a transit-only cost leaves out.
     """
     unit = "energy_wh" if quantity == "energy" else "time_s"
     robots = list(numbers["robots"])
+    whole = f"predicted_whole_mission_{unit}"
     bars = (
         ("predicted transit (plan × fitted rate)", f"predicted_transit_{unit}", "//", 0.35),
         ("flown transit", f"transit_{unit}", "", 0.6),
+        *(
+            [("predicted whole mission (the plan's prediction)", whole, "//", 0.7)]
+            if all(numbers["robots"][r].get(whole) is not None for r in robots)
+            else []
+        ),
         ("flown whole mission", f"whole_mission_{unit}", "", 1.0),
     )
     figure, axes = _figure(1, 1, (max(6.4, 1.6 * len(robots) + 2.5), 4.6))
@@ -380,7 +387,7 @@ def planned_flown_figure(
     tallest = max((numbers["robots"][r][key] for r in robots for _, key, _, _ in bars), default=1)
     ax.set_ylim(0, 1.3 * tallest)  # headroom: the legend never hides a bar
     for n, (label, key, hatch, alpha) in enumerate(bars):
-        xs = np.arange(len(robots)) + (n - 1) * width
+        xs = np.arange(len(robots)) + (n - (len(bars) - 1) / 2) * width
         ax.bar(
             xs,
             [numbers["robots"][r][key] for r in robots],

@@ -21,14 +21,16 @@ of the cascaded controller's response, reduced to one axis.
   the UAV, sped up by its integrator until that hits its anti-windup clamp.
 
 Each phase's energy is its electrical power (`RotaryWingPower` at the phase's speed, climb rate
-and thrust) plus the battery's I^2 R (`drawn_power_w`), times its time. Not modelled: waits at
-busy sites (they depend on the other UAVs' timing), avoidance manoeuvres, the GPS error (its
+and thrust) plus the battery's I^2 R (`drawn_power_w`), times its time. Waits at a site another
+UAV holds are replayed across the robots in arrival order (`site_waits`). Not modelled:
+avoidance manoeuvres, the GPS error (its
 vertical bias shifts the take-off's end and the landing's height by a few metres), wind.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -52,7 +54,7 @@ FloatArray = NDArray[np.float64]
 _J_PER_WH = 3600.0
 
 #: The phases a prediction is split into, in flight order (a transit and an inspection per stop).
-PHASE_KINDS = ("takeoff", "transit", "inspect", "landing")
+PHASE_KINDS = ("takeoff", "transit", "wait", "inspect", "landing")
 
 
 @dataclass(frozen=True)
@@ -153,8 +155,66 @@ def predict_flight(
                 contours[site_index] = inspection_contour(
                     mission.grid, site, p.contour_clearance_m
                 )[0]
-    return FlightPrediction(
-        tuple(_predict_robot(mission, route, contours, p, clearance, dt) for route in routes)
+    alone = [_predict_robot(mission, route, contours, p, clearance, dt) for route in routes]
+    hover_w = [
+        _power_w(mission.robots[route.robot].airframe, 0.0, 0.0)
+        + gps_wander_power_w(
+            p.gps or GpsNoiseParams(), p.gains, mission.robots[route.robot].airframe, dt
+        )
+        for route in routes
+    ]
+    return FlightPrediction(site_waits(alone, hover_w))
+
+
+def site_waits(
+    robots: Sequence[RobotPrediction], hover_w: Sequence[float]
+) -> tuple[RobotPrediction, ...]:
+    """Return the robots' predictions with the waits the site rule imposes (`sim.site_holds`).
+
+    One UAV at a site at a time: a UAV reaching a site another approaches or inspects waits
+    outside until the site is free. The flights are replayed in the order of their arrivals at
+    their stops, each robot's own phases at their predicted durations: a robot arriving while
+    the site is held by an earlier one waits (hovering, ``hover_w`` W, robot by robot) until that
+    one's inspection ends; the first to arrive keeps the site, a tie goes to the robot listed
+    first (the lower index, as `yield_sites` decides). A first-order model: the wait's start and
+    the flight in from the hold point are taken as the arrival the robot would have had.
+    """
+    queue = [list(r.phases) for r in robots]
+    cursor = [0] * len(robots)  # the next phase of each robot to replay
+    clock = [0.0] * len(robots)
+    done: list[list[PhasePrediction]] = [[] for _ in robots]
+    free_at: dict[int, float] = {}
+
+    def advance_to_stop(k: int) -> None:  # replay robot k's phases up to its next inspection
+        while cursor[k] < len(queue[k]) and queue[k][cursor[k]].kind != "inspect":
+            phase = queue[k][cursor[k]]
+            done[k].append(phase)
+            clock[k] += phase.time_s
+            cursor[k] += 1
+
+    for k in range(len(robots)):
+        advance_to_stop(k)
+    while True:
+        waiting = [k for k in range(len(robots)) if cursor[k] < len(queue[k])]
+        if not waiting:
+            break
+        k = min(waiting, key=lambda n: (clock[n], n))
+        stop = queue[k][cursor[k]]
+        held = free_at.get(stop.target, -math.inf) - clock[k]
+        if held > 0.0:
+            done[k].append(
+                PhasePrediction(
+                    "wait", stop.target, stop.target, held, hover_w[k] * held / _J_PER_WH
+                )
+            )
+            clock[k] += held
+        done[k].append(stop)
+        clock[k] += stop.time_s
+        free_at[stop.target] = clock[k]
+        cursor[k] += 1
+        advance_to_stop(k)
+    return tuple(
+        RobotPrediction(r.robot_id, tuple(phases)) for r, phases in zip(robots, done, strict=True)
     )
 
 
