@@ -77,8 +77,52 @@ def test_a_robot_id_that_slipped_through_cannot_write_outside(
     # Ids are refused where the plan is read; this is the check where the file is written.
     routes = tuple(replace(r, robot_id="../evil") for r in laugui_source.routes[:1])
     tampered = replace(laugui_source, routes=routes)
-    monkeypatch.setattr("uavmrta.export.source.load_export_source", lambda path: tampered)
+    monkeypatch.setattr("uavmrta.export.source.load_export_source", lambda path, **_: tampered)
     folder = tmp_path / "deep" / "out"
     code, _, err = run(monkeypatch, capsys, "export", fmt, str(GOLDEN_PLAN), str(folder))
     assert code == 2 and "'../evil." in err and "not a file name inside the folder" in err
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["deep", "out"]
+
+
+def test_holds_are_refused_as_not_yet_supported(monkeypatch, capsys, tmp_path):
+    args = ("export", "qgc", str(GOLDEN_PLAN), str(tmp_path / "q"), "--separation", "holds")
+    code, _, err = run(monkeypatch, capsys, *args)
+    assert code == 2 and "not yet supported" in err and "Traceback" not in err
+    assert not (tmp_path / "q").exists()
+
+
+@pytest.mark.parametrize("value", ["0", "-5", "nan", "inf", "5000"])
+def test_a_bad_layer_spacing_exits_2(monkeypatch, capsys, tmp_path, value):
+    args = ("export", "wpl", str(GOLDEN_PLAN), str(tmp_path / "w"), "--layer-spacing", value)
+    code, _, err = run(monkeypatch, capsys, *args)
+    assert code == 2 and "--layer-spacing" in err and "Traceback" not in err
+
+
+def test_the_levels_are_printed_and_none_keeps_the_mission_level(monkeypatch, capsys, tmp_path):
+    code, out, _ = run(
+        monkeypatch,
+        capsys,
+        "export",
+        "qgc",
+        str(GOLDEN_PLAN),
+        str(tmp_path / "a"),
+        "--layer-spacing",
+        "10",
+    )
+    assert code == 0 and "r1 30 m, r2 40 m, r3 50 m, r4 60 m" in out
+    code, out, _ = run(
+        monkeypatch,
+        capsys,
+        "export",
+        "qgc",
+        str(GOLDEN_PLAN),
+        str(tmp_path / "b"),
+        "--separation",
+        "none",
+    )
+    assert code == 0 and "r1 30 m, r2 30 m, r3 30 m, r4 30 m" in out
+    levels = {
+        json.loads(p.read_text())["mission"]["items"][0]["params"][6]
+        for p in (tmp_path / "b").iterdir()
+    }
+    assert levels == {30.0}

@@ -67,4 +67,23 @@ def test_one_route_per_flying_uav_inside_the_grid(circles_source, laugui_source)
             line = feature["geometry"]["coordinates"]
             assert feature["geometry"]["type"] == "LineString" and line[0] == line[-1]
             assert len(line) == 1 + sum(len(leg.waypoints) - 1 for leg in route.legs)
-            assert all(lon0 < lo < lon1 and lat0 < la < lat1 for lo, la in line)
+            assert all(lon0 < lo < lon1 and lat0 < la < lat1 for lo, la, _ in line)
+            # 3-D: height above the ellipsoid, the ground's plus the UAV's level
+            level = source.mission.georef.altitude + route.altitude_m
+            assert all(abs(h - level) < 0.05 for _, _, h in line)
+            assert feature["properties"]["altitude_m"] == route.altitude_m
+
+
+def test_blocked_cells_are_counter_clockwise_polygons(laugui_source, circles_source):
+    blocked = [
+        f
+        for f in plan_feature_collection(laugui_source)["features"]
+        if f["properties"]["kind"] == "blocked"
+    ]
+    assert blocked  # Laugui's map has walls
+    for feature in blocked:
+        (ring,) = feature["geometry"]["coordinates"]
+        assert ring[0] == ring[-1] and len(ring) >= 4 and signed_area(ring) > 0.0
+    # the circles mission has no blocked cell but its circles: they stay circles
+    kinds = [f["properties"]["kind"] for f in plan_feature_collection(circles_source)["features"]]
+    assert "blocked" not in kinds and kinds.count("obstacle") == 2

@@ -7,8 +7,12 @@ geodesy module. Each feature's ``properties.kind`` says what it is:
   ``measurements`` (ids) and ``depot``;
 - ``obstacle``: a circular obstacle as a Polygon of `CIRCLE_VERTICES` vertices on the circle
   (exterior ring counter-clockwise and closed, section 3.1.6), with ``radius_m`` and the centre;
-- ``route``: a LineString of the waypoints the simulator flies, pad to pad, with ``robot``,
-  ``sites`` (ids in visit order) and ``planned_cost``.
+- ``blocked``: the grid's blocked cells (less those a circular obstacle alone blocks) merged
+  into hole-free Polygons (`uavmrta.export.fence`, as the ``.plan`` fence), with ``index``;
+- ``route``: a 3-D LineString of the waypoints the simulator flies, pad to pad, each position
+  [lon, lat, height above the WGS-84 ellipsoid] at the UAV's flight level (RFC 7946 section
+  3.1.1), with ``robot``, ``sites`` (ids in visit order), ``planned_cost`` and ``altitude_m``
+  (the level above the ground).
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from uavmrta.export.fence import exclusion_polygons
 from uavmrta.export.source import ExportSource
 from uavmrta.files import json_text, make_folder, write_text_atomic
 
@@ -61,6 +66,15 @@ def plan_feature_collection(source: ExportSource) -> dict[str, Any]:
                 {"kind": "obstacle", "index": n, "radius_m": circle.radius, "center": centre},
             )
         )
+    flown = [leg.waypoints for route in source.routes for leg in route.legs]
+    for n, polygon in enumerate(exclusion_polygons(mission, (), flown)):
+        xy = np.asarray(polygon.exterior.coords)  # closed, counter-clockwise (`orient`)
+        features.append(
+            _feature(
+                {"type": "Polygon", "coordinates": [_positions(source, xy[:, 0], xy[:, 1])]},
+                {"kind": "blocked", "index": n},
+            )
+        )
     for route in source.routes:
         points = [route.legs[0].waypoints[0]]
         for leg in route.legs:
@@ -69,7 +83,10 @@ def plan_feature_collection(source: ExportSource) -> dict[str, Any]:
         entry = next(r for r in source.plan.robots if r.index == route.robot)
         features.append(
             _feature(
-                {"type": "LineString", "coordinates": _positions(source, xy[:, 0], xy[:, 1])},
+                {
+                    "type": "LineString",
+                    "coordinates": _positions(source, xy[:, 0], xy[:, 1], route.altitude_m),
+                },
                 {
                     "kind": "route",
                     "robot": route.robot_id,
@@ -94,11 +111,21 @@ def write_geojson(source: ExportSource, path: str | Path) -> Path:
     return write_text_atomic(out, json_text(plan_feature_collection(source)))
 
 
-def _positions(source: ExportSource, east: Any, north: Any) -> list[list[float]]:
-    lat, lon, _ = source.geodetic(np.asarray(east, float), np.asarray(north, float), 0.0)
+def _positions(
+    source: ExportSource, east: Any, north: Any, up: float | None = None
+) -> list[list[float]]:
+    """Return [lon, lat] positions, or [lon, lat, ellipsoidal height] at ``up`` m above the
+    ground when it is given."""
+    height = 0.0 if up is None else up
+    lat, lon, alt = source.geodetic(np.asarray(east, float), np.asarray(north, float), height)
+    if up is None:
+        return [
+            [round(float(a), COORD_DECIMALS), round(float(b), COORD_DECIMALS)]
+            for a, b in zip(lon, lat, strict=True)
+        ]
     return [
-        [round(float(a), COORD_DECIMALS), round(float(b), COORD_DECIMALS)]
-        for a, b in zip(lon, lat, strict=True)
+        [round(float(a), COORD_DECIMALS), round(float(b), COORD_DECIMALS), round(float(h), 3)]
+        for a, b, h in zip(lon, lat, alt, strict=True)
     ]
 
 

@@ -3,8 +3,12 @@
 The layout is QGroundControl's own (docs: "Plan File Format", QGC developer guide): a
 ``mission`` (version 2) of ``SimpleItem`` entries with ``command``, ``frame``, seven ``params``
 (param1..4, latitude, longitude, altitude; NaN written as null, as QGC does), the
-``plannedHomePosition`` [lat, lon, alt] of the UAV's pad, a ``geoFence`` (version 2) whose
-``circles`` are the mission's circular obstacles as exclusion zones, and empty ``rallyPoints``.
+``plannedHomePosition`` [lat, lon, alt above mean sea level] of the UAV's pad, a ``geoFence``
+(version 2) whose ``circles`` are the mission's circular obstacles and whose ``polygons`` the
+blocked and the UAV's no-fly cells merged (`uavmrta.export.fence`), all exclusion zones, and
+empty ``rallyPoints``. Key names and versions follow QGroundControl's own save and load code
+(MissionController, SimpleMissionItem, GeoFenceController, QGCFencePolygon, QGCFenceCircle;
+docs/export.md cites them).
 The firmware is ArduPilot (``firmwareType`` 3), whose multicopter flies MAV_CMD_NAV_LOITER_TURNS
 as a circle of the given radius; ``vehicleType`` 2 is a quadrotor.
 """
@@ -25,7 +29,9 @@ from uavmrta.sim.route import RobotRoute
 
 FIRMWARE_ARDUPILOT = 3
 VEHICLE_QUADROTOR = 2
-#: QGC's AltitudeMode and globalPlanAltitudeMode: 1 is "relative to launch".
+#: QGC's AltitudeMode and globalPlanAltitudeMode (its AltitudeFrame enum): 1 is "relative to
+#: launch", every positioned item's frame 3; the home position itself is above mean sea level,
+#: as QGC reads ``plannedHomePosition``.
 ALTITUDE_RELATIVE = 1
 #: Decimal places of latitude and longitude written (1e-8 deg is about 1 mm).
 COORD_DECIMALS = 8
@@ -51,9 +57,29 @@ def qgc_plan(source: ExportSource, route: RobotRoute) -> dict[str, Any]:
             "type": "SimpleItem",
         }
         if item.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT:
-            entry.update({"AMSLAltAboveTerrain": None, "Altitude": item.alt_m, "AltitudeMode": 1})
+            entry.update(
+                {
+                    "AMSLAltAboveTerrain": None,
+                    "Altitude": item.alt_m,
+                    "AltitudeMode": ALTITUDE_RELATIVE,
+                }
+            )
         items.append(dict(sorted(entry.items())))
     lat, lon, alt = source.home(route)
+    polygons = []
+    for polygon in source.fence_polygons(route):
+        ring = list(polygon.exterior.coords)[:-1]  # QGC's polygon is its vertices, not closed
+        plat, plon, _ = source.geodetic([p[0] for p in ring], [p[1] for p in ring], 0.0)
+        polygons.append(
+            {
+                "inclusion": False,
+                "polygon": [
+                    [round(float(a), COORD_DECIMALS), round(float(b), COORD_DECIMALS)]
+                    for a, b in zip(plat, plon, strict=True)
+                ],
+                "version": 1,
+            }
+        )
     circles = []
     for obstacle in source.mission.obstacle_circles:
         clat, clon, _ = source.geodetic([obstacle.east], [obstacle.north], 0.0)
@@ -72,7 +98,7 @@ def qgc_plan(source: ExportSource, route: RobotRoute) -> dict[str, Any]:
         )
     return {
         "fileType": "Plan",
-        "geoFence": {"circles": circles, "polygons": [], "version": 2},
+        "geoFence": {"circles": circles, "polygons": polygons, "version": 2},
         "groundStation": "QGroundControl",
         "mission": {
             "cruiseSpeed": source.mission.robots[route.robot].speed,
