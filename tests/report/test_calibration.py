@@ -76,3 +76,27 @@ def test_recovers_slopes_overheads_and_budgets(tmp_path):
 def test_a_folder_without_logs_is_named(tmp_path):
     with pytest.raises(LogError, match=r"legs\.csv"):
         read_flight_logs(tmp_path)
+
+
+def test_the_printed_airframe_block_loads_into_a_mission(laugui):
+    import dataclasses
+
+    import yaml
+
+    from uavmrta.mission.airframe import Airframe
+    from uavmrta.mission.load import mission_from_document
+    from uavmrta.report.calibration import airframe_block
+
+    fitted = Airframe(mass_kg=1.9, figure_of_merit=0.63, frontal_area_drag_m2=0.021)
+    document = laugui.to_document()
+    document["fleet"] = yaml.safe_load(airframe_block(fitted))
+    loaded = mission_from_document(document)
+    for robot in loaded.robots:
+        af = robot.airframe
+        assert af.mass_kg == pytest.approx(1.9)
+        assert af.figure_of_merit == pytest.approx(0.63)
+        assert af.frontal_area_drag_m2 == pytest.approx(0.021)
+        assert (
+            dataclasses.replace(af, mass_kg=1.5, figure_of_merit=0.6, frontal_area_drag_m2=0.015)
+            == Airframe()
+        )
