@@ -256,3 +256,77 @@ def test_inside_another_sphere_uses_the_guarding_uavs_radius_and_skips_inactive_
     assert inside_another_sphere(p, [10.0, 13.0, 10.0, 10.0], pair).tolist() == [
         False, False, True, False,
     ]  # fmt: skip
+
+
+def test_along_a_clear_segment_an_obstacle_pushes_only_across_it() -> None:
+    # Edges 4 m west and 4 m north-east of a UAV flying a segment north: the plain push has a
+    # component against the segment (south) that the route-relative one drops.
+    obstacles = np.array([[-10.0, 0.0, 6.0], [10.0, 10.0, np.hypot(10.0, 10.0) - 4.0]])
+    p = np.array([[0.0, 0.0, 30.0]])
+    north = np.array([[0.0, -50.0, 0.0, 50.0]])
+    plain = repulsive_velocity(p, ORIGIN, D_BAR, V_BAR, obstacles)
+    along = repulsive_velocity(p, ORIGIN, D_BAR, V_BAR, obstacles, None, None, north, 4.5)
+    assert plain[0, 1] < -1.0
+    assert along[0, 1] == pytest.approx(0.0, abs=1e-12)
+    assert along[0, 0] == pytest.approx(plain[0, 0])  # the push across it is kept
+    # More than the clearance off the segment (or no segment: NaN), the plain field.
+    off = north + np.array([[6.0, 0.0, 6.0, 0.0]])
+    assert repulsive_velocity(p, ORIGIN, D_BAR, V_BAR, obstacles, None, None, off, 4.5) == (
+        pytest.approx(plain)
+    )
+    none = np.full((1, 4), np.nan)
+    assert repulsive_velocity(p, ORIGIN, D_BAR, V_BAR, obstacles, None, None, none, 4.5) == (
+        pytest.approx(plain)
+    )
+    # UAVs push each other by the plain field whatever their segments.
+    pair = np.array([[0.0, 0.0, 30.0], [0.0, 5.0, 30.0]])
+    segments = np.array([[0.0, -50.0, 0.0, 50.0], [0.0, 50.0, 0.0, -50.0]])
+    assert repulsive_velocity(pair, ORIGIN, D_BAR, V_BAR, (), None, None, segments, 4.5) == (
+        pytest.approx(repulsive_velocity(pair, ORIGIN, D_BAR, V_BAR))
+    )
+    with pytest.raises(ValueError, match="segments_enu"):
+        repulsive_velocity(p, ORIGIN, D_BAR, V_BAR, obstacles, None, None, np.zeros((1, 3)))
+
+
+def test_a_uav_flies_through_a_one_cell_corridor_between_two_obstacle_circles() -> None:
+    # The corridor of clearance-2 (benchmarks/clearance.py), MinSum with flight costs, robot r5:
+    # the only way south is column 5, between two circles whose edges reach into it. At its
+    # mouth their pushes across it cancelled and those along it added up to the 5 m/s pull:
+    # the UAV hovered 24 m north of the circles' centres until the time limit ("timeout").
+    from uavmrta.mission.load import build_mission
+    from uavmrta.mission.schema import MissionSpec
+    from uavmrta.planning.planner import plan_mission
+    from uavmrta.sim.params import SimulationParams
+    from uavmrta.sim.predict import predict_flight
+    from uavmrta.sim.simulator import simulate
+
+    spec = MissionSpec.model_validate(
+        {
+            "name": "one-cell-corridor",
+            "map": {
+                "size": [11, 16],
+                "cell_size": 10.0,
+                "georef": {"latitude": 49.49, "longitude": 0.11},
+            },
+            "obstacles": [
+                {"circle": [11.766, 74.114], "radius": 42.727},
+                {"circle": [94.396, 78.052], "radius": 38.267},
+            ],
+            "measurements": [{"id": "m1"}],
+            "sites": [
+                {"id": "depot", "cell": [5, 14], "depot": True},
+                {"id": "s1", "cell": [5, 1], "measurements": ["m1"]},
+            ],
+            "robots": [{"id": "r1", "sensors": ["m1"]}],
+        }
+    )
+    mission = build_mission(spec)
+    assert not mission.grid.blocked[7, 5] and mission.grid.blocked[7, 4:7:2].all()
+    plan = plan_mission(mission, objective="minmax", seed=0)
+    flight = simulate(plan, seed=0, params=SimulationParams(gps=GpsNoiseParams.perfect()))
+    robot = flight.summary["robots"]["r1"]
+    assert robot["status"] == "mission complete"
+    predicted = predict_flight(plan).robot("r1").time_s  # 103.3 s; flown 103.0 s
+    assert robot["flight_time_s"] == pytest.approx(predicted, rel=0.08)
+    assert min(flight.timeseries["r1"].north_m) < 20.0  # south of the corridor, at the site
+    assert flight.summary["obstacle_incursion_steps"] == 0

@@ -58,3 +58,46 @@ def test_two_uavs_sharing_a_via_point_do_not_orbit_it() -> None:
     assert core.all_done and core.t_s < 70.0  # 58.1 s
     assert core.state.status == [ExitStatus.MISSION_COMPLETE] * 2
     assert core.min_separation_m > 5.0
+
+
+def test_the_transit_segment_is_kept_only_when_it_keeps_the_route_clearance() -> None:
+    # A wall of blocked cells in column 4 except a gap at row 5: the segment from the gap's
+    # south to its north is clear; from a point beside the wall to it, it is not.
+    from uavmrta.mission.load import build_mission
+    from uavmrta.mission.schema import MissionSpec
+    from uavmrta.planning.planner import plan_mission
+    from uavmrta.sim.mission_state import Phase
+    from uavmrta.sim.route import robot_routes
+
+    spec = MissionSpec.model_validate(
+        {
+            "name": "segment-check",
+            "map": {
+                "size": [10, 10],
+                "cell_size": 10.0,
+                "connectivity": 4,
+                "georef": {"latitude": 49.49, "longitude": 0.11},
+            },
+            "obstacles": [{"cells": [[x, 5] for x in range(10) if x != 4]}],
+            "measurements": [{"id": "m1"}],
+            "sites": [
+                {"id": "depot", "cell": [4, 1], "depot": True},
+                {"id": "s1", "cell": [4, 8], "measurements": ["m1"]},
+            ],
+            "robots": [{"id": "r1", "sensors": ["m1"]}],
+        }
+    )
+    mission = build_mission(spec)
+    plan = plan_mission(mission, objective="minmax", seed=0)
+    routes = robot_routes(plan, mission, safety_distance_m=10.0)
+    state = FlightCore(mission, routes, rng=np.random.default_rng(0)).state
+    assert np.isnan(state.segment[0]).all()  # TAKEOFF: no segment
+    state.phase[0] = Phase.TRANSIT
+    state.waypoint[0] = 1
+    goal = routes[0].legs[0].waypoints[1]
+    state.segment_start[0] = (45.0, 15.0)  # below the gap, in line with it
+    state._refresh(0)
+    assert state.segment[0].tolist() == [45.0, 15.0, *goal.tolist()]
+    state.segment_start[0] = (5.0, 45.0)  # beside the wall: the line cuts its cells
+    state._refresh(0)
+    assert np.isnan(state.segment[0]).all()

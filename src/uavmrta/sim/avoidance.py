@@ -22,6 +22,21 @@ missions of benchmarks/clearance.py spent 373 steps in obstacle cells with GPS n
 Goals are clear of the obstacles (routes, contours and pads are), and a UAV nearer an obstacle
 than its goal is pushed away harder. UAVs push each other by the plain field.
 
+Given each UAV's route segment as well (``segments_enu``: the straight line it flies, verified
+to keep the route clearance c from every blocked cell), an obstacle's push on a UAV within c of
+that segment loses its component along the segment; the component across it, which keeps the
+UAV on the segment, stays. Inside that tube no point is in a blocked cell, so moving along the
+segment cannot take the UAV into one: the route was planned clear, and the obstacle field's job
+there is to correct deviations, which are across the segment, not to oppose progress along it.
+The plain field cannot pass a narrow passage (Koren and Borenstein 1991, "Potential field
+methods and their inherent limitations for mobile robot navigation"): at the mouth of a one-cell
+corridor between two obstacle circles their pushes across it cancel and those along it add up
+to the position loop's pull (clearance-2 of benchmarks/clearance.py, MinSum with flight costs:
+5.0 m/s against 5 m/s, 6.6 m from each edge, until the battery ran out). Measured along the
+route, the field keeps the UAV on the corridor's axis and lets it through. Off the tube (blown
+or pushed more than c off the segment, or no clear segment: take-off, approach, inspection,
+landing, a wait), the obstacle push is the goal-relative one above.
+
 The result is added to the controller's velocity set-point (`CascadedController.update`'s
 ``velocity_offset``). The functions take positions, not shared state, so a fleet process can
 feed them the fixes it received. Like every potential field, two UAVs meeting exactly head-on
@@ -104,6 +119,8 @@ def repulsive_velocity(
     obstacles: Obstacles = (),
     active: ArrayLike | None = None,
     goals_enu: ArrayLike | None = None,
+    segments_enu: ArrayLike | None = None,
+    segment_clearance_m: float = 0.0,
 ) -> FloatArray:
     """Return the summed repulsive velocity of each UAV, ENU m/s, shape (N, 3).
 
@@ -121,6 +138,11 @@ def repulsive_velocity(
         goals_enu: each UAV's goal, ENU m, shape (N, 3): an obstacle's push is then lowered
             by its excess over `GOAL_PUSH_M_S` at the goal (see the module docstring); None:
             the plain field.
+        segments_enu: each UAV's route segment, (N, 4) of east, north of its start and its
+            end, ENU m, verified to keep ``segment_clearance_m`` from every blocked cell; a row
+            of NaN: none. Within ``segment_clearance_m`` of it, a UAV's obstacle push loses its
+            component along it (see the module docstring); None: no segments.
+        segment_clearance_m: the clearance the segments were verified with, m.
     """
     p = np.asarray(positions_enu, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3:
@@ -133,11 +155,44 @@ def repulsive_velocity(
     goals = np.zeros((0, 3)) if goals_enu is None else np.asarray(goals_enu, dtype=float)
     if goals_enu is not None and goals.shape != (n, 3):
         raise ValueError(f"goals_enu must have shape ({n}, 3), got {goals.shape}")
+    segments = np.full((n, 4), np.nan)
+    if segments_enu is not None:
+        segments = np.asarray(segments_enu, dtype=float)
+        if segments.shape != (n, 4):
+            raise ValueError(f"segments_enu must have shape ({n}, 4), got {segments.shape}")
     _repulsion_kernel(
         p, _obstacle_array(obstacles), origin.lat_deg, origin.lon_deg, origin.alt_m,
-        d_bar, v_bar, act.reshape(n), goals, GOAL_PUSH_M_S, out,
+        d_bar, v_bar, act.reshape(n), goals, GOAL_PUSH_M_S,
+        _segment_axes(p, segments, segment_clearance_m), out,
     )  # fmt: skip
     return out
+
+
+def _segment_axes(p: FloatArray, segments: FloatArray, clearance_m: float) -> FloatArray:
+    # The unit vector (east, north) of each UAV's segment when its position is within
+    # ``clearance_m`` of it (the verified-free tube), else (0, 0): no projection.
+    out = np.zeros((p.shape[0], 2))
+    _segment_axes_kernel(np.ascontiguousarray(p), np.ascontiguousarray(segments), clearance_m, out)
+    return out
+
+
+@njit(cache=True)
+def _segment_axes_kernel(
+    p: FloatArray, segments: FloatArray, clearance_m: float, out: FloatArray
+) -> None:  # pragma: no cover - compiled
+    for i in range(p.shape[0]):
+        ax, ay, bx, by = segments[i, 0], segments[i, 1], segments[i, 2], segments[i, 3]
+        if math.isnan(ax) or math.isnan(ay) or math.isnan(bx) or math.isnan(by):
+            continue
+        ux, uy = bx - ax, by - ay
+        length = math.hypot(ux, uy)
+        if length < 1e-6:
+            continue
+        ux, uy = ux / length, uy / length
+        along = min(max((p[i, 0] - ax) * ux + (p[i, 1] - ay) * uy, 0.0), length)
+        off = math.hypot(p[i, 0] - (ax + along * ux), p[i, 1] - (ay + along * uy))
+        if off <= clearance_m:
+            out[i, 0], out[i, 1] = ux, uy
 
 
 def inside_another_sphere(
@@ -274,11 +329,13 @@ def _repulsion_kernel(
     act: NDArray[np.bool_],
     goals: FloatArray,
     goal_push: float,
+    axes: FloatArray,
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     # `_repulsion` for ENU positions, fix by fix: the same GPS fixes, eq. 15 and 16; with
     # ``goals`` (N, 3) rather than (0, 3), an obstacle's push less its excess over
-    # ``goal_push`` at the goal.
+    # ``goal_push`` at the goal; an obstacle's push on UAV i without its component along
+    # ``axes[i]`` (a unit vector, or zero: none).
     n = p.shape[0]
     relative = goals.shape[0] > 0
     lat, lon, alt = np.empty(n), np.empty(n), np.empty(n)
@@ -326,8 +383,10 @@ def _repulsion_kernel(
             dx, dy = p[i, 0] - obs[m, 0], p[i, 1] - obs[m, 1]
             norm = math.hypot(dx, dy)
             if norm > 1e-9:
-                out[i, 0] += mag * dx / norm
-                out[i, 1] += mag * dy / norm
+                vx, vy = mag * dx / norm, mag * dy / norm
+                along = vx * axes[i, 0] + vy * axes[i, 1]
+                out[i, 0] += vx - along * axes[i, 0]
+                out[i, 1] += vy - along * axes[i, 1]
 
 
 def _obstacle_array(obstacles: Obstacles) -> FloatArray:

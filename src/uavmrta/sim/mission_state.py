@@ -110,6 +110,11 @@ class MissionState:
         hold_radius: in TRANSIT towards a site another UAV is inspecting, the distance from
             its reference point at which to stop and wait, m; 0 when the site is free, -1
             while already waiting, (N,); set by `sim.site_holds.update_holds`.
+        segment_start: where the TRANSIT segment to ``goal`` starts (the previous waypoint, or
+            the position a re-shortcut or a wait started from), ENU m, (N, 2).
+        segment: that segment, east, north of its start and its end, when it keeps
+            ``clearance_m`` from every blocked cell (`segment_clearance_ok`), else NaN, ENU m,
+            (N, 4): the obstacle push is measured along it (`avoidance.repulsive_velocity`).
     """
 
     def __init__(
@@ -148,6 +153,9 @@ class MissionState:
         self.last = np.zeros(n, dtype=bool)
         self.has_stop = np.zeros(n, dtype=bool)
         self.hold_radius = np.zeros(n)
+        self.segment_start = np.zeros((n, 2))
+        self.segment = np.full((n, 4), np.nan)
+        self._segment_checked = np.full((n, 4), np.nan)  # the last row `_refresh_segment` tested
         self.inspection_speed_m_s = np.array(
             [mission.robots[r.robot].inspection_speed for r in routes], dtype=float
         )
@@ -307,6 +315,7 @@ class MissionState:
             last = self.waypoint[i] == wps.shape[0] - 1
             if not last:
                 if horizontal <= p.waypoint_acceptance_m:
+                    self.segment_start[i] = wps[self.waypoint[i]]
                     self.waypoint[i] += 1
                 elif crowded and horizontal <= p.safety_distance_m:
                     self._pass_crowded_waypoint(i, position)
@@ -382,6 +391,7 @@ class MissionState:
         # leg's first point (the site centre, or the pad), whose segments were checked.
         j = self._farthest_visible(i, position, 1)
         self.waypoint[i] = 0 if j is None else j
+        self.segment_start[i] = position[:2]
         self.phase[i] = Phase.TRANSIT
 
     def _pass_crowded_waypoint(self, i: int, position: FloatArray) -> None:
@@ -396,6 +406,7 @@ class MissionState:
         j = self._farthest_visible(i, position, self.waypoint[i] + 1)
         if j is not None:
             self.waypoint[i] = j
+            self.segment_start[i] = position[:2]
 
     def _farthest_visible(self, i: int, position: FloatArray, first: int) -> int | None:
         # The last waypoint from ``first`` on of UAV i's leg that a segment from ``position``
@@ -409,6 +420,7 @@ class MissionState:
     def _start_hold(self, i: int, hold_xy: FloatArray, t: float, energy_wh: float) -> None:
         self.holding[i] = True
         self.hold[i] = (hold_xy[0], hold_xy[1], self.routes[i].altitude_m)
+        self.segment_start[i] = hold_xy[:2]  # the way on, once the site is free
         self.hold_t[i], self.hold_wh[i] = t, energy_wh
 
     def _record_leg(
@@ -459,6 +471,20 @@ class MissionState:
         self.coefficients[i] = 0.0
         if contour is not None:
             self.coefficients[i, : contour.coefficients.size] = contour.coefficients
+        self._refresh_segment(i, phase == Phase.TRANSIT and not self.holding[i])
+
+    def _refresh_segment(self, i: int, transit: bool) -> None:
+        # UAV i's verified-clear segment to its goal, or NaN. Checked only when it changes: a
+        # crowded UAV is refreshed every step while it looks for a way past a via point.
+        if not transit:
+            self.segment[i] = self._segment_checked[i] = np.nan
+            return
+        row = np.array([*self.segment_start[i], *self.goal[i, :2]])
+        if np.array_equal(row, self._segment_checked[i]):
+            return
+        ok = segment_clearance_ok(self.mission.grid, row[:2], row[2:], self.clearance_m)
+        self._segment_checked[i] = row
+        self.segment[i] = row if ok else np.nan
 
 
 @njit(cache=True)

@@ -288,17 +288,20 @@ class FlightCore:
             both = np.concatenate([mp, neighbours.position_enu])
             both_active = np.concatenate([active, neighbours.active])
             if obstacles.size or _any_pair_within(both, both_active, 1.1 * p.safety_distance_m):
+                heard = len(neighbours.active)
                 push = repulsive_velocity(
                     both, origin, p.safety_distance_m, p.repulsive_speed_m_s, obstacles,
                     both_active, np.concatenate([target, neighbours.position_enu]),
+                    np.concatenate([ms.segment, np.full((heard, 4), np.nan)]), self._clear,
                 )[:n]  # fmt: skip
                 offset = offset + self._clipped(mp, push)
         elif obstacles.size or _any_pair_within(mp, active, 1.1 * p.safety_distance_m):
             # The field is zero unless some pair is inside D-bar; the 10 % margin covers the
             # haversine-vs-ENU difference (< 0.5 %), so skipping the geodetic conversion is exact.
             push = repulsive_velocity(
-                mp, origin, p.safety_distance_m, p.repulsive_speed_m_s, obstacles, active, target
-            )
+                mp, origin, p.safety_distance_m, p.repulsive_speed_m_s, obstacles, active, target,
+                ms.segment, self._clear,
+            )  # fmt: skip
             offset = offset + self._clipped(mp, push)
         if len(controllers) == 1:
             out = controllers[0][1].update(
