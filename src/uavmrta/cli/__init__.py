@@ -3,14 +3,17 @@
 It sits above every other package, so a command may start the supervision page beside a fleet
 without either library knowing of the other. The group and its exit statuses are in `app`;
 this module is only the entry point, kept free of imports so that a Ctrl-C while the command
-is still loading can be answered cleanly (`main`).
+is still loading can be answered cleanly (`main`), and so that it can note when the process
+started (`command_started`): ``plan --time-limit`` counts the whole command, start-up included.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -18,12 +21,51 @@ from typing import Any
 #: Exit status of an interrupted command (`ExitCode.INTERRUPTED`, without importing it).
 _INTERRUPTED = 130
 
+#: A process older than this when `main` runs was not started for this command (a caller
+#: running `main` in a long-lived process): its start is then `main`'s call.
+_MAX_START_UP_S = 30.0
+
+_started: float | None = None
+"""The `time.monotonic` reading at which the process started, once `main` has run."""
+
 
 def main() -> None:
     """Run the ``uavmrta`` command (the console script's entry point)."""
-    with _exit_on_interrupt():
-        from uavmrta.cli.app import run_cli
-    run_cli()
+    global _started
+    _started = process_started()
+    try:
+        with _exit_on_interrupt():
+            from uavmrta.cli.app import run_cli
+        run_cli()
+    finally:
+        # Leaving: nothing is left to collect, and the collector's last pass over every loaded
+        # module and kernel took about 0.15 s of the command's wall time on the project machine.
+        gc.freeze()
+
+
+def command_started() -> float:
+    """Return the `time.monotonic` reading at which this command started: the process's start
+    under `main` (the console script, ``python -m uavmrta``), else now (a command invoked in
+    a running process, as tests do with click's runner)."""
+    return time.monotonic() if _started is None else _started
+
+
+def process_started(now: float | None = None) -> float:
+    """Return the `time.monotonic` reading at which this process started, interpreter start-up
+    and any launcher that exec'd it (a pyenv shim) included, as the user's clock counts it.
+
+    Read from Linux's ``/proc/self/stat`` (in clock ticks since boot); elsewhere, or for a
+    process older than `_MAX_START_UP_S`, ``now``.
+    """
+    now = time.monotonic() if now is None else now
+    try:
+        with open("/proc/self/stat", "rb") as stat:
+            fields = stat.read().rsplit(b")", 1)[1].split()
+        started_ticks = int(fields[19])  # field 22, "starttime"; fields[0] is field 3
+        age = time.clock_gettime(time.CLOCK_BOOTTIME) - started_ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return now
+    return now - age if 0.0 <= age <= _MAX_START_UP_S else now
 
 
 @contextmanager
@@ -61,4 +103,4 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["ExitCode", "cli", "main", "run_cli"]
+__all__ = ["ExitCode", "cli", "command_started", "main", "process_started", "run_cli"]

@@ -1,5 +1,9 @@
 """``uavmrta plan``: allocate every task of a mission (or an instance) and write the checked plan.
 
+``--time-limit`` is the whole command's wall time, counted from the process's start: the
+solver gets what start-up, the costs and kernel loading left, less a reserve for predicting and
+writing the plan (`_reserve_s`); the plan's solver stats record the split.
+
 Interrupted once (Ctrl-C), it still writes its best plan so far, checked, and exits 130 all the
 same: the plan is valid but the search did not run its course, and a script that chains ``plan
 && simulate`` should not take it for a finished one. Interrupted twice it writes nothing.
@@ -16,6 +20,7 @@ import click
 from rich.markup import escape
 from rich.table import Table
 
+from uavmrta.cli import command_started
 from uavmrta.cli.common import ExitCode, costs_option, err, mission_path, out, solver_progress
 from uavmrta.cli.wind import check_wind, wind_option
 from uavmrta.errors import InfeasibleError, InputError
@@ -47,7 +52,8 @@ if TYPE_CHECKING:
 @click.option(
     "--time-limit",
     type=click.FloatRange(min=0, min_open=True),
-    help="Stop the solver after S seconds.",
+    help="Finish within S seconds of wall time, start-up and writing included (the solver "
+    "gets what is left; at least 0.1 s).",
 )
 @click.option("--population", type=click.IntRange(min=2), help="GA population tau_p.")
 @click.option("--generations", type=click.IntRange(min=0), help="GA generations tau_g.")
@@ -78,6 +84,7 @@ def plan(
     wind: Wind | None,
 ) -> None:
     """Allocate every task of MISSION (default: the bundled Laugui example) and write the plan."""
+    started = command_started()
     from uavmrta.mission import load_mission
     from uavmrta.planning.instance import load_instance
     from uavmrta.planning.interrupt import stop_on_interrupt
@@ -144,6 +151,8 @@ def plan(
                 costs=costs,
                 instance=instance,
                 wind=wind,
+                started=started,
+                reserve_s=_reserve_s(problem.num_tasks, mission=loaded is not None),
                 **params,
             )
     except ValueError as exc:  # a solver refusing the problem (brute force on a large one)
@@ -186,6 +195,19 @@ def plan(
             )
         (err if as_json else out).print(note)
         sys.exit(ExitCode.INTERRUPTED)
+
+
+#: Kept from the time limit for what follows the solver, measured on the project machine: for
+#: the bundled example (9 tasks) checking, predicting the flight and writing took 0.08 s and
+#: leaving the process 0.04 s; an instance plan is not predicted.
+_RESERVE_BASE_S = {True: 0.15, False: 0.06}
+#: Per task (the prediction flies every leg, the checker and the file grow with the tasks).
+_RESERVE_PER_TASK_S = 0.0005
+
+
+def _reserve_s(num_tasks: int, *, mission: bool) -> float:
+    """Return the seconds kept from ``--time-limit`` for the work after the solver."""
+    return round(_RESERVE_BASE_S[mission] + _RESERVE_PER_TASK_S * num_tasks, 4)
 
 
 def _given(name: str) -> bool:

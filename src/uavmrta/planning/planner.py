@@ -7,8 +7,10 @@ other violation would be a solver bug and is raised as such, never written.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import threading
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -27,6 +29,19 @@ from uavmrta.planning.solvers import DEFAULT_SOLVER, SOLVERS, Progress, SolveRes
 
 _COMPILED_SOLVERS = frozenset({"ga-paper", "ga-lns", "milp"})
 """Solvers running numba kernels (the MILP starts from ga-lns)."""
+
+MIN_SOLVER_SLICE_S = 0.1
+"""The least time a solver is given when the start-up already used the whole time limit: every
+solver has a plan by then on the sizes the schema allows (ga-lns its GA's first generation), and
+the command ends that much past its limit rather than with nothing."""
+
+
+def solver_seconds(time_limit: float, spent_s: float, reserve_s: float) -> float:
+    """Return the solver's share of a whole-command ``time_limit``: what is left after the
+    ``spent_s`` already used (start-up, costs, kernel loading) and the ``reserve_s`` kept for
+    what follows the solver (checking, predicting, writing), and never less than
+    `MIN_SOLVER_SLICE_S`."""
+    return max(MIN_SOLVER_SLICE_S, time_limit - spent_s - reserve_s)
 
 
 @functools.cache
@@ -67,8 +82,16 @@ def solve(
     options: Mapping[str, Any] | None = None,
     progress: Progress | None = None,
     stop: threading.Event | None = None,
+    started: float | None = None,
+    reserve_s: float = 0.0,
 ) -> tuple[SolveResult, CheckReport]:
     """Return a checked plan of ``problem`` and its check report; same seed, same plan.
+
+    ``time_limit`` is the solver's own unless ``started`` is given: then it counts from that
+    `time.monotonic` reading (the command's start), and the solver gets what is left once the
+    kernels are loaded, less ``reserve_s`` for the work after it (`solver_seconds`). The
+    result's stats record the split: ``time_limit_s`` given, ``solver_time_s`` granted, and
+    with ``started`` also ``startup_s`` spent before the solver and ``reserve_s``.
 
     ``stop`` is handed to the solver: once set, it returns its best plan so far (marked
     ``result.interrupted``), which is checked like any other, so an interrupted plan that is
@@ -84,10 +107,20 @@ def solve(
         )
     if solver in _COMPILED_SOLVERS:
         compile_kernels()
+    budget: dict[str, float] = {}
+    granted = time_limit
+    if time_limit is not None:
+        if started is not None:
+            spent = time.monotonic() - started
+            granted = solver_seconds(time_limit, spent, reserve_s)
+            budget = {"startup_s": round(spent, 4), "reserve_s": reserve_s}
+        budget = {"time_limit_s": time_limit, "solver_time_s": round(granted, 4), **budget}
     rng = np.random.default_rng(seed)
     result = SOLVERS[solver](
-        problem, rng=rng, time_limit=time_limit, progress=progress, options=options, stop=stop
+        problem, rng=rng, time_limit=granted, progress=progress, options=options, stop=stop
     )
+    if budget:
+        result = dataclasses.replace(result, stats={**result.stats, **budget})
     report = check_plan(problem, result.plan)
     if report.ok:
         return result, report
@@ -117,9 +150,13 @@ def plan_problem(
     costs: SiteCosts | None = None,
     instance: str | None = None,
     wind: Wind | None = None,
+    started: float | None = None,
+    reserve_s: float = 0.0,
     **params: Any,
 ) -> MissionPlan:
     """Return the checked plan of a problem (`solve`) as a `MissionPlan`.
+
+    ``started`` and ``reserve_s`` make ``time_limit`` the whole command's (`solve`).
 
     ``mission`` and ``costs`` (its Dijkstra paths) make it a mission plan the simulator can
     fly; ``instance`` names the precomputed-cost file of an instance plan; ``wind`` the wind
@@ -133,6 +170,8 @@ def plan_problem(
         options=params,
         progress=progress,
         stop=stop,
+        started=started,
+        reserve_s=reserve_s,
     )
     return MissionPlan.from_solution(
         problem,
