@@ -9,6 +9,7 @@ started (`command_started`): ``plan --time-limit`` counts the whole command, sta
 
 from __future__ import annotations
 
+import atexit
 import gc
 import os
 import signal
@@ -21,26 +22,32 @@ from typing import Any
 #: Exit status of an interrupted command (`ExitCode.INTERRUPTED`, without importing it).
 _INTERRUPTED = 130
 
-#: A process older than this when `main` runs was not started for this command (a caller
-#: running `main` in a long-lived process): its start is then `main`'s call.
-_MAX_START_UP_S = 30.0
+#: A process older than this when `main` first runs was not started for this command (a
+#: caller running `main` in a long-lived process): the command's start is then `main`'s call.
+#: Interpreter and launcher start-up take 0.1-0.4 s on the project machine.
+_MAX_START_UP_S = 10.0
 
 _started: float | None = None
-"""The `time.monotonic` reading at which the process started, once `main` has run."""
+"""The `time.monotonic` reading at which the running command started, once `main` has run."""
 
 
 def main() -> None:
     """Run the ``uavmrta`` command (the console script's entry point)."""
     global _started
-    _started = process_started()
-    try:
-        with _exit_on_interrupt():
-            from uavmrta.cli.app import run_cli
-        run_cli()
-    finally:
-        # Leaving: nothing is left to collect, and the collector's last pass over every loaded
-        # module and kernel took about 0.15 s of the command's wall time on the project machine.
-        gc.freeze()
+    # Only the process's first command started with the process; a later call (tests call
+    # `main` in-process) starts now.
+    _started = process_started() if _started is None else time.monotonic()
+    atexit.unregister(_leave_quickly)  # once, however many commands run
+    atexit.register(_leave_quickly)
+    with _exit_on_interrupt():
+        from uavmrta.cli.app import run_cli
+    run_cli()
+
+
+def _leave_quickly() -> None:
+    """At exit, spare the collector its last pass over every loaded module and kernel (about
+    0.15 s of the command's wall time on the project machine): nothing is left to collect."""
+    gc.freeze()
 
 
 def command_started() -> float:

@@ -3,11 +3,16 @@
 Exit status (`ExitCode`): 0 success; 1 ``check`` found violations, a solver failed before it
 had a plan, or the fleet lost a UAV; 2 bad input (mission, instance, plan file or option), with
 a message naming the item; 3 no plan within the budgets was found; 130 interrupted (Ctrl-C).
+
+The first command after installing compiles the numba kernels (numba caches them beside the
+modules for later runs) and says so once (`announce_compiling`).
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import click
 from rich.markup import escape
@@ -51,10 +56,39 @@ for command in (
     cli.add_command(command)
 
 
+COMPILING = "compiling kernels (first run only)..."
+
+
+@contextmanager
+def announce_compiling(say: Callable[[str], None]) -> Iterator[None]:
+    """Within, say `COMPILING` once when numba first compiles a kernel.
+
+    numba reports a compilation only on a cache miss, a kernel loaded from its cache is not
+    one: so the message shows on the first run after installing (tens of seconds of waiting
+    otherwise unexplained), and again only if a cache was removed or a kernel changed.
+    """
+    from numba.core import event
+
+    class FirstCompile(event.Listener):
+        said = False
+
+        def on_start(self, _: event.Event) -> None:
+            if not self.said:
+                self.said = True
+                say(COMPILING)
+
+        def on_end(self, _: event.Event) -> None:
+            pass
+
+    with event.install_listener("numba:compile", FirstCompile()):
+        yield
+
+
 def run_cli() -> None:
     """Run the CLI; turn every input error into a one-line message and its exit status."""
     try:
-        cli.main(standalone_mode=False)
+        with announce_compiling(lambda line: err.print(line, soft_wrap=True)):
+            cli.main(standalone_mode=False)
     except click.exceptions.Abort:
         err.print("interrupted")
         sys.exit(ExitCode.INTERRUPTED)
