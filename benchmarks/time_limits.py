@@ -2,7 +2,7 @@
 
     python benchmarks/time_limits.py [--sizes 10,20,50,100] [--limits 1,2,5]
                                      [--solvers ga-paper,ga-lns,milp,ortools,pyvrp,brute-force]
-                                     [--out benchmarks/results/time_limits.md]
+                                     [--commands 3] [--out benchmarks/results/time_limits.md]
 
 What is timed is what the user waits for: the wall time of `uavmrta.planning.planner.solve`
 (solver and checker) divided by the limit. Problems come from the solution-quality suite
@@ -16,16 +16,27 @@ overshoot beyond the 5% allowed; far below 1, a solver that stopped early (a MIL
 optimum, say). The machine's load average is printed: other processes on the two cores make
 every solver slower, not only this one. Then the stop latency on the largest problems: how
 long each solver takes to return once asked to stop (what the first Ctrl-C does).
+
+Last, the whole command as a user times it (``--commands`` repetitions, warm kernel cache):
+the wall time of ``uavmrta plan --time-limit L`` on the bundled example, started as a
+subprocess through the ``uavmrta`` console script found on PATH (with this checkout's ``src``
+first on PYTHONPATH), against L, with the split the plan records (start-up, solver, reserve);
+and the wall time of ``uavmrta run`` (two plans, two plans with the other cost model, two
+flights, figures).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import os
 import platform
+import shutil
+import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -123,11 +134,84 @@ def warm_up(solvers: list[str]) -> None:
             solve(small, solver=solver, seed=0, time_limit=0.5, options=options)
 
 
+def command(args: list[str], folder: Path) -> float:
+    """Return the wall time of ``uavmrta ARGS`` run in ``folder``, as a subprocess."""
+    program = shutil.which("uavmrta") or sys.executable
+    argv = [program, *args] if program != sys.executable else [program, "-m", "uavmrta", *args]
+    src = str(Path(__file__).resolve().parent.parent / "src")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([src, os.environ.get("PYTHONPATH", "")])}
+    started = time.perf_counter()
+    subprocess.run(argv, cwd=folder, env=env, check=True, capture_output=True)
+    return time.perf_counter() - started
+
+
+def whole_commands(limits: list[float], repeat: int) -> list[dict[str, object]]:
+    """Return, per limit, the wall times of ``plan --time-limit`` (and the split the last
+    plan recorded), then the wall times of ``run``; the first of each is run untimed so that
+    the kernel cache is warm."""
+    rows: list[dict[str, object]] = []
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = Path(scratch)
+        command(["plan", "--time-limit", "0.5", "--out", "warm.json"], folder)
+        for limit in limits:
+            walls = [
+                command(["plan", "--time-limit", f"{limit:g}", "--out", "p.json"], folder)
+                for _ in range(repeat)
+            ]
+            stats = json.loads((folder / "p.json").read_text())["solver"]["stats"]
+            rows.append(
+                {
+                    "command": f"plan --time-limit {limit:g}",
+                    "limit": limit,
+                    "walls": walls,
+                    "stats": stats,
+                }
+            )
+            print(
+                f"plan --time-limit {limit:g}: {', '.join(f'{w:.2f}' for w in walls)} s", flush=True
+            )
+        run_args = ["run", "--out", "run", "--overwrite"]
+        command(run_args, folder)
+        walls = [command(run_args, folder) for _ in range(repeat)]
+        rows.append({"command": "run", "limit": None, "walls": walls, "stats": {}})
+        print(f"run: {', '.join(f'{w:.2f}' for w in walls)} s", flush=True)
+    return rows
+
+
+def command_lines(rows: list[dict[str, object]], repeat: int) -> list[str]:
+    """Return the Markdown table of `whole_commands`."""
+    lines = [
+        "",
+        f"Whole commands (subprocess through `{shutil.which('uavmrta') or 'python -m uavmrta'}`, "
+        f"warm kernel cache, bundled example, {repeat} runs each): wall time against the limit; "
+        "the split is the last plan's solver stats.",
+        "",
+        "| command | wall s (median) | wall s (max) | max / limit | start-up s | solver s | "
+        "reserve s |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        walls = list(row["walls"])  # type: ignore[call-overload]
+        limit = row["limit"]
+        stats: dict[str, float] = row["stats"]  # type: ignore[assignment]
+        ratio = "-" if limit is None else f"{max(walls) / float(limit):.3f}"  # type: ignore[arg-type]
+        split = [
+            f"{stats[k]:.3f}" if k in stats else "-"
+            for k in ("startup_s", "solver_time_s", "reserve_s")
+        ]
+        lines.append(
+            f"| `{row['command']}` | {statistics.median(walls):.2f} | {max(walls):.2f} | "
+            f"{ratio} | " + " | ".join(split) + " |"
+        )
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="10,20,50,100")
     parser.add_argument("--limits", default="1,2,5")
     parser.add_argument("--solvers", default=",".join(SOLVERS))
+    parser.add_argument("--commands", type=int, default=3, help="runs of each whole command")
     parser.add_argument("--out", default="benchmarks/results/time_limits.md")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
@@ -187,6 +271,7 @@ def main() -> None:
                 f"{row['ended']}",
                 flush=True,
             )
+    commands = whole_commands(limits, args.commands) if args.commands > 0 else []
     load_after = os.getloadavg()
     lines = [
         "# Time-limit benchmark",
@@ -230,6 +315,8 @@ def main() -> None:
             f"| {row['solver']} | {row['problem']} | {row['objective']} | "
             f"{row['latency_s']:.3f} | {row['ended']} |"
         )
+    if commands:
+        lines += command_lines(commands, args.commands)
     lines += [
         "",
         "Every measurement:",
