@@ -73,6 +73,24 @@ def compile_kernels() -> None:
     solve_ga_lns(tiny, rng=np.random.default_rng(0), options=options)
 
 
+def _solver_budget(
+    time_limit: float | None, started: float | None, reserve_s: float
+) -> tuple[float | None, dict[str, float]]:
+    """Return the solver's time limit, and the split to record in its stats (`solve`)."""
+    if time_limit is None:
+        return None, {}
+    if started is None:
+        return time_limit, {"time_limit_s": time_limit, "solver_time_s": time_limit}
+    spent = time.monotonic() - started
+    granted = solver_seconds(time_limit, spent, reserve_s)
+    return granted, {
+        "time_limit_s": time_limit,
+        "solver_time_s": round(granted, 4),
+        "startup_s": round(spent, 4),
+        "reserve_s": reserve_s,
+    }
+
+
 def solve(
     problem: ProblemData,
     *,
@@ -107,14 +125,7 @@ def solve(
         )
     if solver in _COMPILED_SOLVERS:
         compile_kernels()
-    budget: dict[str, float] = {}
-    granted = time_limit
-    if time_limit is not None:
-        if started is not None:
-            spent = time.monotonic() - started
-            granted = solver_seconds(time_limit, spent, reserve_s)
-            budget = {"startup_s": round(spent, 4), "reserve_s": reserve_s}
-        budget = {"time_limit_s": time_limit, "solver_time_s": round(granted, 4), **budget}
+    granted, budget = _solver_budget(time_limit, started, reserve_s)
     rng = np.random.default_rng(seed)
     result = SOLVERS[solver](
         problem, rng=rng, time_limit=granted, progress=progress, options=options, stop=stop
