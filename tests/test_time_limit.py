@@ -126,3 +126,16 @@ def test_kernels_already_compiled_or_cached_are_not_announced():
     with announce_compiling(said.append):
         solve(problem, options={"generations": 2, "iterations": 10})
     assert said == []
+
+
+def test_compiling_kernels_is_not_counted_in_the_time_limit(monkeypatch):
+    import time
+
+    from uavmrta.planning import planner
+
+    started = time.monotonic() - 30.0  # 30 s ago, 29 of them compiling
+    monkeypatch.setattr(planner.COMPILE_CLOCK, "seconds", 29.0)
+    granted, stats = planner._solver_budget(2.0, started, 0.1)
+    assert stats["compile_s"] == 29.0
+    assert stats["startup_s"] == pytest.approx(1.0, abs=0.5)
+    assert granted == pytest.approx(2.0 - stats["startup_s"] - 0.1, abs=1e-3)

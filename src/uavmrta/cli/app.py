@@ -56,7 +56,7 @@ for command in (
     cli.add_command(command)
 
 
-COMPILING = "compiling kernels (first run only)..."
+COMPILING = "compiling kernels (first run only; not counted in --time-limit)..."
 
 
 @contextmanager

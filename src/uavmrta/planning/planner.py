@@ -73,6 +73,50 @@ def compile_kernels() -> None:
     solve_ga_lns(tiny, rng=np.random.default_rng(0), options=options)
 
 
+class _CompileClock:
+    """The seconds numba has spent compiling kernels in this process (top-level compilations:
+    a kernel compiled while another compiles counts once).
+
+    A first run after installing compiles for tens of seconds; that wait is the install's,
+    not the user's search time, so a whole-command ``--time-limit`` does not count it
+    (`_solver_budget`). A kernel loaded from numba's cache is no compilation.
+    """
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._depth = 0
+        self._since = 0.0
+
+    def on_start(self) -> None:
+        if self._depth == 0:
+            self._since = time.monotonic()
+        self._depth += 1
+
+    def on_end(self) -> None:
+        self._depth = max(self._depth - 1, 0)
+        if self._depth == 0:
+            self.seconds += time.monotonic() - self._since
+
+
+COMPILE_CLOCK = _CompileClock()
+
+
+def _register_compile_clock() -> None:
+    from numba.core import event
+
+    class Listener(event.Listener):
+        def on_start(self, _: event.Event) -> None:
+            COMPILE_CLOCK.on_start()
+
+        def on_end(self, _: event.Event) -> None:
+            COMPILE_CLOCK.on_end()
+
+    event.register("numba:compile", Listener())
+
+
+_register_compile_clock()
+
+
 def _solver_budget(
     time_limit: float | None, started: float | None, reserve_s: float
 ) -> tuple[float | None, dict[str, float]]:
@@ -81,13 +125,15 @@ def _solver_budget(
         return None, {}
     if started is None:
         return time_limit, {"time_limit_s": time_limit, "solver_time_s": time_limit}
-    spent = time.monotonic() - started
+    compiling = COMPILE_CLOCK.seconds
+    spent = time.monotonic() - started - compiling
     granted = solver_seconds(time_limit, spent, reserve_s)
     return granted, {
         "time_limit_s": time_limit,
         "solver_time_s": round(granted, 4),
         "startup_s": round(spent, 4),
         "reserve_s": reserve_s,
+        **({"compile_s": round(compiling, 4)} if compiling > 0 else {}),
     }
 
 
