@@ -1,4 +1,4 @@
-"""Memory of the shortest-path step: the estimate `site_costs` refuses by, against peak RSS.
+"""Time and memory of the shortest-path step, and the estimate `site_costs` refuses by.
 
 Each case runs in a fresh process (peak RSS is a high-water mark): build a random mission of the
 planning benchmark's kind, measure the peak RSS growth of `site_costs`, and print it beside
@@ -19,25 +19,38 @@ import subprocess
 import sys
 from pathlib import Path
 
-CASES = ("300:40:4", "500:50:4", "1000:50:4", "1000:100:4", "2000:2:4", "300:200:20")
+CASES = (
+    "300:40:4",
+    "500:50:4",
+    "1000:50:4",
+    "1000:100:4",
+    "2000:2:4",
+    "300:200:20",
+    "2000:200:20",
+    "1000:500:20",
+)
 
 _CHILD = """
 import json, resource, sys, time
 sys.path.insert(0, {bench!r})
 from planning import random_mission
 from uavmrta.costs import site_costs
+from uavmrta.costs.dijkstra import search_threads
 from uavmrta.costs.memory import shortest_path_bytes
 from uavmrta.mission.load import build_mission
 size, sites, robots = {size}, {sites}, {robots}
 mission = build_mission(random_mission(0, sites, sites * 2, robots, size=size))
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 started = time.perf_counter()
+cpu = time.process_time()
 costs = site_costs(mission)
 seconds = time.perf_counter() - started
+cpu = time.process_time() - cpu
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - before
 maps = len(set(costs.robot_map.tolist()))
-estimate = shortest_path_bytes(size * size, len(mission.sites), maps, len(mission.robots))
-print(json.dumps({{"maps": maps, "peak": peak, "estimate": estimate, "seconds": seconds}}))
+threads = search_threads()
+estimate = shortest_path_bytes(size, size, len(mission.sites), maps, len(mission.robots), threads)
+print(json.dumps({{"maps": maps, "peak": peak, "estimate": estimate, "seconds": seconds, "cpu": cpu, "threads": threads}}))
 """
 
 
@@ -55,14 +68,18 @@ def main() -> None:
     parser.add_argument("cases", nargs="*", default=list(CASES), help="size:sites:robots")
     args = parser.parse_args()
     print(f"machine: {platform.machine()}, {platform.system()}, Python {platform.python_version()}")
-    print("| map | sites | robots | maps | peak RSS MB | estimate MB | estimate / peak | s |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(
+        "| map | sites | robots | maps | threads | peak RSS MB | estimate MB | estimate / peak "
+        "| wall s | CPU s |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for case in args.cases:
         size, sites, robots = (int(x) for x in case.split(":"))
         m = measure(size, sites, robots)
         print(
-            f"| {size} x {size} | {sites} | {robots} | {m['maps']:.0f} | {m['peak'] / 1e6:.0f} | "
-            f"{m['estimate'] / 1e6:.0f} | {m['estimate'] / m['peak']:.2f} | {m['seconds']:.1f} |",
+            f"| {size} x {size} | {sites} | {robots} | {m['maps']:.0f} | {m['threads']:.0f} | "
+            f"{m['peak'] / 1e6:.0f} | {m['estimate'] / 1e6:.0f} | {m['estimate'] / m['peak']:.2f} "
+            f"| {m['seconds']:.1f} | {m['cpu']:.1f} |",
             flush=True,
         )
 

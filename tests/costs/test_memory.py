@@ -16,7 +16,8 @@ import pytest
 
 from helpers import run_cli
 from uavmrta.costs import memory, site_costs
-from uavmrta.costs.memory import MemoryLimit, memory_limit, shortest_path_bytes
+from uavmrta.costs.dijkstra import search_threads
+from uavmrta.costs.memory import MemoryLimit, format_bytes, memory_limit, shortest_path_bytes
 from uavmrta.errors import MissionError
 from uavmrta.mission import parse_mission
 
@@ -57,20 +58,23 @@ def _mission_document(size: int, sites: int, robots: int = 2) -> dict[str, objec
 def test_the_estimate_covers_what_site_costs_allocates_within_a_third():
     # Two robots with different no-fly cells: two maps, so two predecessor trees are kept.
     mission = parse_mission(json.dumps(_mission_document(300, 40)), source="open.json")
+    site_costs(mission)  # loads the compiled kernel, whose memory the estimate counts apart
     tracemalloc.start()
     try:
         costs = site_costs(mission)
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    assert len(costs.predecessors) == 2
-    estimate = shortest_path_bytes(300 * 300, 40, 2, 2)
+    assert len(costs.paths) == 2
+    # tracemalloc sees numpy's allocations, not the compiled kernel's memory
+    estimate = shortest_path_bytes(300, 300, 40, 2, 2, search_threads()) - memory.KERNEL_BYTES
     assert peak <= estimate <= 1.33 * peak, (peak, estimate)
 
 
-def test_the_issue_case_needs_about_eleven_gigabytes():
-    # 2000 x 2000 cells, 200 sites: 12 bytes per site and cell while searching, 9.6 GB.
-    assert 9.6e9 < shortest_path_bytes(2000 * 2000, 200, 1, 20) < 12e9
+def test_the_issue_case_needs_a_quarter_gigabyte_not_eleven():
+    # 2000 x 2000 cells, 200 sites: scratch per cell and legs per pair of sites, no longer 12
+    # bytes per site and cell (9.6 GB).
+    assert 0.15e9 < shortest_path_bytes(2000, 2000, 200, 1, 20) < 0.4e9
 
 
 def test_a_mission_over_the_limit_is_refused_naming_estimate_and_limit(monkeypatch):
@@ -120,10 +124,10 @@ _UNDER_ULIMIT = textwrap.dedent(
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc (Linux)")
 def test_plan_under_ulimit_v_is_refused_at_once_not_after_minutes(tmp_path: Path):
-    # The issue's case (2000 x 2000 cells, 200 sites, which took 6 minutes and 13 GB), with a
-    # second map: 9.6 GB searching it, 3.2 GB holding the first map's trees.
+    # The largest map the schema allows with 1000 sites and two distinct maps: each map keeps
+    # about 4 GB of legs (half a million of them, up to 8192 moves each).
     path = tmp_path / "big.json"
-    path.write_text(json.dumps(_mission_document(2000, 200, robots=20)))
+    path.write_text(json.dumps(_mission_document(4096, 1000, robots=20)))
     done = subprocess.run(
         [sys.executable, "-c", _UNDER_ULIMIT, "plan", str(path), "--out", str(tmp_path / "p.json")],
         capture_output=True,
@@ -132,7 +136,8 @@ def test_plan_under_ulimit_v_is_refused_at_once_not_after_minutes(tmp_path: Path
     )
     assert done.returncode == 2, done.stderr
     assert "Traceback" not in done.stderr
-    assert "big.json: map: the shortest paths need about 14." in done.stderr
+    need = format_bytes(shortest_path_bytes(4096, 4096, 1000, 2, 20, search_threads()))
+    assert f"big.json: map: the shortest paths need about {need} (1000 sites" in done.stderr
     assert "address-space limit (ulimit -v)" in done.stderr
     assert not (tmp_path / "p.json").exists()
 

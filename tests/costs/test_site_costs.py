@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -130,3 +131,81 @@ def test_laugui_costs_match_the_map(laugui):
         for j in range(len(laugui.sites)):
             path = costs.path(0, i, j)
             assert len(path) - 1 == costs.cost[0, i, j]
+
+
+def _random_mission(make_tiny, seed, size, sites, connectivity, density):
+    rng = np.random.default_rng(seed)
+    blocked = rng.random((size, size)) < density
+    cells = rng.choice(size * size, size=sites, replace=False)
+    blocked.flat[cells] = False  # sites on free cells, some walled in
+    rows = "\n".join("".join("#" if b else "." for b in row) for row in blocked[::-1])
+    site_list = [
+        f"{{id: s{n}, cell: [{c % size}, {c // size}], "
+        + ("depot: true}" if n == 0 else "measurements: [m1]}")
+        for n, c in enumerate(cells)
+    ]
+    mission = make_tiny(
+        rows,
+        site_list,
+        [
+            "{id: r1, sensors: [m1]}",
+            "{id: r2, sensors: [m1], cost_factor: 1.25}",
+            f"{{id: r3, sensors: [m1], no_fly: [[{cells[3] % size}, {cells[3] // size}]]}}",
+        ],
+        connectivity=connectivity,
+    )
+    # the rows run north to south: check the map is the one built here
+    np.testing.assert_array_equal(mission.grid.blocked, blocked)
+    return mission
+
+
+@pytest.mark.parametrize("connectivity", [4, 8])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_costs_equal_scipy_dijkstra_over_the_whole_grid_on_random_maps(
+    make_tiny, seed, connectivity
+):
+    import scipy.sparse.csgraph
+
+    # 40 % blocked cells: walled-in pockets and unreachable sites; r3's no-fly cell on site 3.
+    mission = _random_mission(make_tiny, seed, 30, 25, connectivity, 0.4)
+    nodes = [mission.grid.node(s.cell) for s in mission.sites]
+
+    def scipy_costs(blocked):
+        graph = grid_graph(blocked, connectivity)
+        return scipy.sparse.csgraph.dijkstra(graph, directed=False, indices=nodes)[:, nodes]
+
+    expected = scipy_costs(mission.grid.blocked)
+    fenced = mission.grid.blocked.copy()
+    x, y = mission.sites[3].cell
+    fenced[y, x] = True
+    cost = site_costs(mission).cost
+    np.testing.assert_array_equal(np.isinf(cost[2]), np.isinf(scipy_costs(fenced)))
+    assert np.isinf(cost[2][3]).sum() == len(nodes) - 1
+    assert np.isinf(expected).any() and np.isfinite(expected[expected > 0]).any()
+    np.testing.assert_array_equal(np.isinf(cost[0]), np.isinf(expected))
+    finite = np.isfinite(expected)
+    np.testing.assert_allclose(cost[0][finite], expected[finite], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cost[1][finite], 1.25 * expected[finite], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("connectivity", [4, 8])
+def test_every_leg_is_a_free_path_of_neighbours_costing_its_distance(make_tiny, connectivity):
+    mission = _random_mission(make_tiny, 3, 30, 25, connectivity, 0.25)
+    costs = site_costs(mission)
+    blocked = mission.grid.blocked
+    for i in range(len(mission.sites)):
+        for j in range(len(mission.sites)):
+            path = costs.path(0, i, j)
+            if not np.isfinite(costs.cost[0, i, j]):
+                assert path == [] and i != j
+                continue
+            assert path[0] == mission.sites[i].cell and path[-1] == mission.sites[j].cell
+            total = 0.0
+            for (x0, y0), (x1, y1) in itertools.pairwise(path):
+                dx, dy = abs(x1 - x0), abs(y1 - y0)
+                assert max(dx, dy) == 1 and not blocked[y1, x1]
+                if dx and dy:
+                    assert connectivity == 8 and not blocked[y0, x1] and not blocked[y1, x0]
+                total += math.sqrt(2) if dx and dy else 1.0
+            assert total == pytest.approx(costs.cost[0, i, j], abs=1e-9)
+            assert costs.path(1, i, j) == path  # the cost factor changes no path

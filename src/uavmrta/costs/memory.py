@@ -1,18 +1,18 @@
 """Memory before the shortest-path step: estimated up front, refused with a message if it cannot fit.
 
-Dijkstra from every site over every cell keeps a distance row (float64) while it runs and a
-predecessor tree (int32) per site and distinct map afterwards, so its memory grows as sites x
-cells: a 2000 x 2000 map with 200 sites needs about 10 GB. Without a check it runs for minutes
-and then dies of an out-of-memory traceback (or the kernel's OOM killer); with it, the mission
-is refused at once, naming the estimate and the limit it would exceed.
+The search (`uavmrta.costs.dijkstra`) holds, for the map it searches, the map, its free mask
+and its components (8 bytes per cell), and per search thread scratch arrays that thread's
+searches share (distances, predecessors, target marks, three buckets, the touched list: 29 bytes
+per cell; the buckets are allocated whole but only their first pages are touched on open maps),
+plus about 64 MB for the compiled kernel and its threads. It keeps per distinct map the site x site distances and leg bounds (24 bytes per pair of sites) and the legs
+i < j at one byte per move; the robot x site x site cost matrix lives in up to three float64
+copies. So memory grows as cells + sites^2 x leg length, not sites x cells: a 2000 x 2000 map
+with 200 sites needs about 0.4 GB on two threads, where Dijkstra over the whole grid with predecessor trees
+(`scipy.sparse.csgraph`) needed about 10 GB.
 
-The estimate is what `site_costs` allocates, measured with `tracemalloc` on open maps of
-300-600 cells a side: building the grid graph peaks at about 285 bytes per cell (edge lists, the
-CSR matrix; it keeps 52, and Dijkstra copies those once more); the search holds a float64
-distance row and an int32 predecessor row per site and cell for the map being searched (12
-bytes), and each finished map keeps its int32 trees (4); the robot x site x site cost matrix
-lives in up to three float64 copies. The estimate adds the graph's peak to the search's, so it
-errs high by 10-30 % (by RSS on random maps of 300-2000 cells a side: 3-11 %).
+A leg's length is not known before the search; the estimate takes nx + ny moves per leg (the
+longest shortest path of an open map, 4-connected), about twice the mean on the benchmark's
+maps. A maze whose legs wind longer than that can exceed the estimate by its legs' excess.
 
 The limit is the least of what the machine will give: available memory (``MemAvailable``), a
 cgroup memory limit (containers, CI runners), and the address-space and data-size limits
@@ -26,12 +26,14 @@ import resource
 from dataclasses import dataclass
 from pathlib import Path
 
-#: Grid graph bytes per cell, at its peak (see the module docstring).
-GRAPH_BYTES_PER_CELL = 290
-#: Distance-row and predecessor-row bytes per site and cell, for the one map being searched.
-DISTANCE_BYTES = 12
-#: Predecessor-tree bytes per site and cell, for each map searched before the last.
-TREE_BYTES = 4
+#: Bytes per cell of the map being searched, shared by its searches (see the module docstring).
+MAP_BYTES_PER_CELL = 8
+#: Scratch bytes per cell and search thread.
+THREAD_BYTES_PER_CELL = 29
+#: The compiled kernel, numba's runtime and the threads' stacks (measured: about 50 MB).
+KERNEL_BYTES = 64_000_000
+#: Bytes per ordered pair of sites kept per map: the distance and the leg's start and end.
+PAIR_BYTES = 24
 #: float64 copies of the robot x site x site cost matrix alive at once.
 COST_COPIES = 3
 
@@ -44,11 +46,15 @@ class MemoryLimit:
     source: str
 
 
-def shortest_path_bytes(cells: int, sites: int, maps: int, robots: int) -> int:
-    """Return the estimated peak bytes of `site_costs` for these sizes."""
+def shortest_path_bytes(
+    nx: int, ny: int, sites: int, maps: int, robots: int, threads: int = 1
+) -> int:
+    """Return the estimated peak bytes of `site_costs` for these sizes and search threads."""
+    legs = sites * (sites - 1) // 2
     return (
-        GRAPH_BYTES_PER_CELL * cells
-        + (DISTANCE_BYTES + TREE_BYTES * (maps - 1)) * sites * cells
+        KERNEL_BYTES
+        + (MAP_BYTES_PER_CELL + THREAD_BYTES_PER_CELL * threads) * nx * ny
+        + maps * (PAIR_BYTES * sites * sites + legs * (nx + ny))
         + COST_COPIES * 8 * robots * sites * sites
     )
 
