@@ -104,11 +104,10 @@ def map_paths(
         first: int,
     ) -> list[tuple[NDArray[np.float64], NDArray[np.uint8], NDArray[np.int64]]]:
         # Sources first, first + threads, ...: the early (longest) searches spread over threads.
-        scratch = _Scratch.for_cells(cells)
+        k = _Scratch.for_cells(cells)
+        scratch = (k.dist, k.pred, k.buckets, k.wanted, k.touched)
         return [
-            _from_site(
-                free, component, nx + 2, diagonals, int(nodes[i]), nodes[i + 1 :], *scratch.arrays()
-            )
+            _from_site(free, component, nx + 2, diagonals, int(nodes[i]), nodes[i + 1 :], *scratch)
             for i in range(first, n - 1, threads)
         ]
 
@@ -154,14 +153,21 @@ class _Scratch:
             touched=np.empty(cells, dtype=np.int32),
         )
 
-    def arrays(self) -> tuple[NDArray[np.generic], ...]:
-        return (self.dist, self.pred, self.buckets, self.wanted, self.touched)
-
 
 @njit(cache=True, nogil=True)
 def _from_site(
-    free, component, width, diagonals, source, targets, dist, pred, buckets, wanted, touched
-):  # type: ignore[no-untyped-def]
+    free: NDArray[np.uint8],
+    component: NDArray[np.int32],
+    width: int,
+    diagonals: bool,
+    source: int,
+    targets: NDArray[np.int64],
+    dist: NDArray[np.float64],
+    pred: NDArray[np.int32],
+    buckets: NDArray[np.int32],
+    wanted: NDArray[np.uint8],
+    touched: NDArray[np.int32],
+) -> tuple[NDArray[np.float64], NDArray[np.uint8], NDArray[np.int64]]:
     """Search from ``source`` until every node of ``targets`` is settled (or nothing is left).
 
     Returns the distances to the targets, the move codes of their legs (concatenated, in target
