@@ -37,8 +37,8 @@ class MapPaths:
     """The site-to-site results of one map.
 
     ``distance[i, j]`` is the shortest distance from site i to site j (inf: unreachable);
-    ``moves[start[i, j]:end[i, j]]`` are the move codes of the leg i -> j for i < j (start -1:
-    unreachable).
+    ``moves[start[i, j]:end[i, j]]`` are the move codes of the leg i -> j when that direction was
+    searched (start -1: not stored; the leg is then j -> i reversed, or unreachable).
     """
 
     distance: NDArray[np.float64]
@@ -52,17 +52,18 @@ class MapPaths:
         """Return the nodes of the leg origin -> target, both ends included; empty if unreachable."""
         if origin == target:
             return site_nodes[origin : origin + 1].copy()
-        low, high = min(origin, target), max(origin, target)
-        first = int(self.start[low, high])
+        forward = self.start[origin, target] >= 0
+        a, b = (origin, target) if forward else (target, origin)
+        first = int(self.start[a, b])
         if first < 0:
             return np.empty(0, dtype=np.int64)
-        codes = self.moves[first : int(self.end[low, high])].astype(np.int64)
+        codes = self.moves[first : int(self.end[a, b])].astype(np.int64)
         steps = (codes // 3 - 1) * nx + (codes % 3 - 1)
         nodes = np.empty(len(codes) + 1, dtype=np.int64)
-        nodes[0] = site_nodes[low]
+        nodes[0] = site_nodes[a]
         np.cumsum(steps, out=nodes[1:])
-        nodes[1:] += site_nodes[low]
-        return nodes if origin < target else nodes[::-1].copy()
+        nodes[1:] += site_nodes[a]
+        return nodes if forward else nodes[::-1].copy()
 
     @property
     def nbytes(self) -> int:
@@ -94,10 +95,19 @@ def map_paths(
     framed[1:-1, 1:-1] = ~blocked
     free = framed.ravel()
     cells = free.size
-    nodes = (site_nodes // nx + 1) * (nx + 2) + site_nodes % nx + 1
+    # Sites far from the map's centre search first: the later ones, whose searches need only
+    # the sites after them, are then the central ones, which reach those soonest (15-20 % less
+    # search than the mission's order on the benchmark's maps).
+    x, y = site_nodes % nx, site_nodes // nx
+    order = np.argsort(-np.hypot(x - (nx - 1) / 2, y - (ny - 1) / 2), kind="stable")
+    nodes = ((y + 1) * (nx + 2) + x + 1)[order]
     # A diagonal move needs both cells beside it free, so the cells it joins are joined by edge
     # moves too: the components are the 4-connected ones, whatever the connectivity.
     component = scipy.ndimage.label(framed)[0].ravel()
+    mask = _move_masks(framed, diagonals).ravel()
+    width = nx + 2
+    offsets = _DY * width + _DX
+    weights = np.where(np.arange(8) >= 4, np.sqrt(2.0), 1.0)
     threads = max(1, min(search_threads(), n - 1))
 
     def search(
@@ -107,30 +117,46 @@ def map_paths(
         k = _Scratch.for_cells(cells)
         scratch = (k.dist, k.pred, k.buckets, k.wanted, k.touched)
         return [
-            _from_site(free, component, nx + 2, diagonals, int(nodes[i]), nodes[i + 1 :], *scratch)
-            for i in range(first, n - 1, threads)
+            _from_site(mask, component, offsets, weights, int(nodes[p]), nodes[p + 1 :], *scratch)
+            for p in range(first, n - 1, threads)
         ]
 
     with ThreadPoolExecutor(threads) as pool:  # the kernel releases the GIL
         done = list(pool.map(search, range(threads)))
-    results = [done[i % threads][i // threads] for i in range(n - 1)]
+    results = [done[p % threads][p // threads] for p in range(n - 1)]
     distance = np.full((n, n), np.inf)
     np.fill_diagonal(distance, 0.0)
     start = np.full((n, n), -1, dtype=np.int64)
     end = np.full((n, n), -1, dtype=np.int64)
     chunks: list[NDArray[np.uint8]] = []
     offset = 0
-    for i, (row, codes, lengths) in enumerate(results):
-        distance[i, i + 1 :] = row
-        distance[i + 1 :, i] = row
+    for p, (row, codes, lengths) in enumerate(results):
+        i, later = order[p], order[p + 1 :]
+        distance[i, later] = row
+        distance[later, i] = row
         reached = lengths >= 0
         bounds = offset + np.concatenate(([0], np.cumsum(np.maximum(lengths, 0))))
-        start[i, i + 1 :] = np.where(reached, bounds[:-1], -1)
-        end[i, i + 1 :] = np.where(reached, bounds[1:], -1)
+        start[i, later] = np.where(reached, bounds[:-1], -1)
+        end[i, later] = np.where(reached, bounds[1:], -1)
         offset = int(bounds[-1])
         chunks.append(codes)
     moves = np.concatenate(chunks) if chunks else np.empty(0, dtype=np.uint8)
     return MapPaths(distance, moves, start, end)
+
+
+def _move_masks(framed: NDArray[np.uint8], diagonals: bool) -> NDArray[np.uint8]:
+    """Return, per cell of the framed map, bit d set when move d (`_DX`, `_DY`) is an edge of
+    the grid graph: both cells free and, for a diagonal, both cells beside it free."""
+    free = framed.astype(bool)
+    inner = (slice(1, -1), slice(1, -1))
+    mask = np.zeros(framed.shape, dtype=np.uint8)
+    for d in range(8 if diagonals else 4):
+        dx, dy = int(_DX[d]), int(_DY[d])
+        ok = free[inner] & np.roll(free, (-dy, -dx), axis=(0, 1))[inner]
+        if dx and dy:
+            ok &= np.roll(free, -dx, axis=1)[inner] & np.roll(free, -dy, axis=0)[inner]
+        mask[inner] |= ok.astype(np.uint8) << d
+    return mask
 
 
 @dataclass(frozen=True)
@@ -156,10 +182,10 @@ class _Scratch:
 
 @njit(cache=True, nogil=True)
 def _from_site(
-    free: NDArray[np.uint8],
+    mask: NDArray[np.uint8],
     component: NDArray[np.int32],
-    width: int,
-    diagonals: bool,
+    offsets: NDArray[np.int64],
+    weights: NDArray[np.float64],
     source: int,
     targets: NDArray[np.int64],
     dist: NDArray[np.float64],
@@ -173,12 +199,11 @@ def _from_site(
     Returns the distances to the targets, the move codes of their legs (concatenated, in target
     order) and each leg's number of moves (-1: unreachable). Leaves the scratch arrays as found.
     """
-    diagonal = np.sqrt(2.0)
     remaining = 0
     for t in targets:
         # Only the targets of the source's component can be settled: waiting for the others
         # would search the whole component.
-        if wanted[t] == 0 and (t == source or (free[t] == 1 and component[t] == component[source])):
+        if wanted[t] == 0 and (t == source or 0 < component[t] == component[source]):
             remaining += 1
             wanted[t] = 1
     touched_count = 1
@@ -188,12 +213,11 @@ def _from_site(
     # of later buckets, so every node of the current bucket is final, whatever the order they
     # are taken in. Moves cost at most sqrt(2) < 2, so three buckets in a ring suffice.
     fill = np.zeros(3, dtype=np.int64)
-    cells = len(free)
+    cells = len(mask)
     buckets[0] = source
     fill[0] = 1
     queued = 1
     current = 0
-    directions = 8 if diagonals else 4
     while queued > 0 and remaining > 0:
         ring = current % 3
         while fill[ring] > 0 and remaining > 0:
@@ -205,21 +229,13 @@ def _from_site(
             if wanted[node] == 1:
                 wanted[node] = 2
                 remaining -= 1
-            if free[node] == 0:
-                continue  # a blocked source: isolated, as in the grid graph
+            moves = mask[node]  # 0 for a blocked source: isolated, as in the grid graph
             here = dist[node]
-            for d in range(directions):
-                across = _DX[d]
-                along = _DY[d] * width
-                other = node + across + along
-                if free[other] == 0:
+            for d in range(8):
+                if not (moves >> d) & 1:
                     continue
-                if d >= 4:
-                    if free[node + across] == 0 or free[node + along] == 0:
-                        continue
-                    reach = here + diagonal
-                else:
-                    reach = here + 1.0
+                other = node + offsets[d]
+                reach = here + weights[d]
                 # A settled node is nearer than any node of this bucket, so never improved.
                 was = dist[other]
                 if reach < was:
@@ -262,9 +278,10 @@ def _from_site(
         node = targets[k]
         for back in range(steps - 1, -1, -1):
             before = pred[node]
-            dx = node % width - before % width
-            dy = node // width - before // width
-            codes[at + back] = (dy + 1) * 3 + (dx + 1)
+            step = node - before
+            for d in range(8):
+                if offsets[d] == step:
+                    codes[at + back] = (_DY[d] + 1) * 3 + (_DX[d] + 1)
             node = before
         at += steps
 

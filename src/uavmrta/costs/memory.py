@@ -1,14 +1,15 @@
 """Memory before the shortest-path step: estimated up front, refused with a message if it cannot fit.
 
-The search (`uavmrta.costs.dijkstra`) holds, for the map it searches, the map, its free mask
-and its components (8 bytes per cell), and per search thread scratch arrays that thread's
-searches share (distances, predecessors, target marks, three buckets, the touched list: 29 bytes
-per cell; the buckets are allocated whole but only their first pages are touched on open maps),
-plus about 64 MB for the compiled kernel and its threads. It keeps per distinct map the site x site distances and leg bounds (24 bytes per pair of sites) and the legs
-i < j at one byte per move; the robot x site x site cost matrix lives in up to three float64
-copies. So memory grows as cells + sites^2 x leg length, not sites x cells: a 2000 x 2000 map
-with 200 sites needs about 0.4 GB on two threads, where Dijkstra over the whole grid with predecessor trees
-(`scipy.sparse.csgraph`) needed about 10 GB.
+The search (`uavmrta.costs.dijkstra`) holds, for the map it searches, the map, its free mask,
+components and move masks with their temporaries (12 bytes per cell), and per search thread
+the scratch arrays that thread's searches share (distances, predecessors, target marks, three
+buckets, the touched list: 29 bytes per cell; the buckets are allocated whole but only their
+first pages are touched on open maps), plus about 64 MB for the compiled kernel and its threads.
+It keeps per distinct map the site x site distances and leg bounds (24 bytes per pair of sites)
+and one leg per pair of sites at one byte per move; the robot x site x site cost matrix lives in
+up to three float64 copies. So memory grows as cells + sites^2 x leg length, not sites x cells:
+a 2000 x 2000 map with 200 sites needs about 0.45 GB on two threads, where Dijkstra over the
+whole grid with predecessor trees (`scipy.sparse.csgraph`) needed about 10 GB.
 
 A leg's length is not known before the search; the estimate takes nx + ny moves per leg (the
 longest shortest path of an open map, 4-connected), about twice the mean on the benchmark's
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 #: Bytes per cell of the map being searched, shared by its searches (see the module docstring).
-MAP_BYTES_PER_CELL = 8
+MAP_BYTES_PER_CELL = 12
 #: Scratch bytes per cell and search thread.
 THREAD_BYTES_PER_CELL = 29
 #: The compiled kernel, numba's runtime and the threads' stacks (measured: about 50 MB).
