@@ -26,12 +26,14 @@ from uavmrta.cli.common import (
     page_options,
     plan_argument,
 )
+from uavmrta.cli.export import MAX_GEOID_SEPARATION_M
 from uavmrta.errors import InputError
 from uavmrta.fleet.auth import PacketKey
 from uavmrta.fleet.transport import DEFAULT_PORT, DEFAULT_TTL
 from uavmrta.supervise.server import DEFAULT_PORT as DEFAULT_PAGE_PORT
 
 if TYPE_CHECKING:
+    from uavmrta.fleet.mavlink_mission import WireMission
     # The command, not the fleet library, starts the page: the CLI sits above both.
     from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.supervise.live import LiveSupervisor
@@ -76,7 +78,17 @@ if TYPE_CHECKING:
     "--mavlink",
     metavar="ENDPOINT",
     callback=check_mavlink_endpoint,
-    help="Also send MAVLink 2, e.g. udpout:127.0.0.1:14550.",
+    help="Also be a MAVLink 2 vehicle per UAV (telemetry, mission, parameters, commands), "
+    "e.g. udpout:127.0.0.1:14550.",
+)
+@click.option(
+    "--geoid-separation",
+    "geoid_separation_m",
+    type=FiniteFloat(-MAX_GEOID_SEPARATION_M, MAX_GEOID_SEPARATION_M),
+    default=0.0,
+    show_default=True,
+    metavar="METRES",
+    help="Geoid height above the ellipsoid (N) for MAVLink's AMSL altitudes, as in export.",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the GPS noise.")
 @click.option(
@@ -116,6 +128,7 @@ def fleet(
     out_dir: str,
     overwrite: bool,
     mavlink: str | None,
+    geoid_separation_m: float,
     seed: int,
     rate: float,
     robots: str | None,
@@ -167,6 +180,9 @@ def fleet(
         loss=loss,
         out_dir=out_dir,
         mavlink=mavlink,
+        mavlink_missions=(
+            mavlink_missions(plan_path, geoid_separation_m) if mavlink is not None else {}
+        ),
         seed=seed,
         rate_hz=rate,
         group_id=group_id,
@@ -205,6 +221,26 @@ def fleet(
     incomplete = summary["tasks_performed"] < summary["tasks_planned"]
     if summary["lost"] or incomplete or summary["status"] != "complete":
         sys.exit(ExitCode.FAILURE)
+
+
+def mavlink_missions(plan_path: str, geoid_separation_m: float) -> dict[str, WireMission]:
+    """Return robot id -> the mission its MAVLink vehicle serves: the items of its exported
+    QGroundControl ``.plan`` (`uavmrta.export.source.mission_items`) and its AMSL home.
+
+    Exported with ``separation="none"``, at the altitudes the fleet flies (it flies no layers).
+    """
+    from uavmrta.export.source import load_export_source, mission_items
+    from uavmrta.fleet.mavlink_mission import WireMission
+
+    source = load_export_source(
+        plan_path, separation="none", geoid_separation_m=geoid_separation_m
+    )
+    return {
+        route.robot_id: WireMission.from_export(
+            mission_items(source, route), source.home(route), geoid_separation_m
+        )
+        for route in source.routes
+    }
 
 
 def packets_line(packets: dict[str, Any]) -> str:

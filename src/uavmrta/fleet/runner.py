@@ -38,6 +38,7 @@ import numpy as np
 from uavmrta.files import OutputFolder, child_path, make_folder, remove_file, write_json_atomic
 from uavmrta.fleet.auth import PacketKey
 from uavmrta.fleet.journal import JOURNAL_FILE, read_journal
+from uavmrta.fleet.mavlink_mission import WireMission
 from uavmrta.fleet.mesh import DEFAULT_TIMEOUT_S, DROP_REASONS
 from uavmrta.fleet.packet import PACKET_FORMAT, PACKET_VERSION
 from uavmrta.fleet.transport import DEFAULT_GROUP, DEFAULT_IFACE, DEFAULT_PORT, DEFAULT_TTL
@@ -75,6 +76,7 @@ class FleetConfig:
         loss: share of received datagrams dropped on purpose, in [0, 1).
         out_dir: where logs and ``summary.json`` go (None: a temporary folder, removed).
         mavlink: MAVLink endpoint such as ``udpout:127.0.0.1:14550``, or None.
+        mavlink_missions: robot id -> the exported mission its MAVLink vehicle serves.
         seed: seed of the UAVs' random generators (each UAV draws from [seed, index]).
         rate_hz: packets per simulated second.
         timeout_s: silence after which a neighbour is dropped, simulated s.
@@ -99,6 +101,7 @@ class FleetConfig:
     loss: float = 0.0
     out_dir: str | None = None
     mavlink: str | None = None
+    mavlink_missions: Mapping[str, WireMission] = field(default_factory=dict)
     seed: int = 0
     rate_hz: float = 5.0
     timeout_s: float = DEFAULT_TIMEOUT_S
@@ -171,6 +174,7 @@ def run_fleet(plan: MissionPlan, config: FleetConfig | None = None) -> dict[str,
             loss=cfg.loss,
             out_dir=str(out),
             mavlink=cfg.mavlink,
+            mavlink_mission=cfg.mavlink_missions.get(r.robot_id),
             crash_at_s=cfg.crash_at_s.get(r.robot_id),
             params=cfg.params,
         )

@@ -29,7 +29,8 @@ import numpy as np
 from uavmrta.files import child_path, make_folder, write_json_atomic
 from uavmrta.fleet.auth import PacketKey
 from uavmrta.fleet.journal import JOURNAL_FILE, JournalWriter
-from uavmrta.fleet.mavlink import MavlinkTelemetry
+from uavmrta.fleet.mavlink import MavlinkVehicle, VehicleParameters, VehicleState
+from uavmrta.fleet.mavlink_mission import MissionProgress, WireMission
 from uavmrta.fleet.mesh import DEFAULT_TIMEOUT_S, NeighbourTable
 from uavmrta.fleet.packet import TelemetryPacket
 from uavmrta.fleet.transport import (
@@ -92,6 +93,7 @@ class VehicleConfig:
         loss: share of received datagrams dropped on purpose.
         out_dir: where this UAV writes its logs.
         mavlink: MAVLink endpoint, or None.
+        mavlink_mission: the UAV's exported mission the MAVLink vehicle serves (None: none).
         crash_at_s: for tests, simulated time at which the process kills itself (SIGKILL).
         track_every: steps between two rows of ``track.csv``.
     """
@@ -114,6 +116,7 @@ class VehicleConfig:
     loss: float = 0.0
     out_dir: str = "fleet-out"
     mavlink: str | None = None
+    mavlink_mission: WireMission | None = None
     crash_at_s: float | None = None
     track_every: int = 5
     params: SimulationParams = field(default_factory=SimulationParams)
@@ -260,9 +263,10 @@ class Vehicle:
             robots={r.robot_id: r.robot for r in routes},
             clock=clock,
         )
-        self.mav = (
-            MavlinkTelemetry(config.mavlink, self.route.robot + 1)
-            if config.mavlink is not None
+        self.mav = _mavlink_vehicle(config, self) if config.mavlink is not None else None
+        self._progress = (
+            MissionProgress(config.mavlink_mission.items, self.route)
+            if config.mavlink_mission is not None
             else None
         )
         self.out = make_folder(child_path(config.out_dir, config.robot_id))
@@ -271,7 +275,6 @@ class Vehicle:
         self.min_heard_m = math.inf
         self.lag_max_s = 0.0
         self.fleet_wait_s = 0.0
-        self._mav_next_hb = 0.0
         # Streamed, not atomic: the fleet reads a killed UAV's track back (flushed every 0.5 s);
         # what says this UAV finished is vehicle.json, written last.
         self._track_file = (self.out / "track.csv").open("w", newline="", encoding="utf-8")
@@ -302,8 +305,6 @@ class Vehicle:
             if step % self._send_every == 0:
                 self.transport.send(packet.encode(cfg.key))
                 self.seq += 1
-                if self.mav is not None:
-                    self._send_mavlink(packet, wall_s)
             if step % cfg.track_every == 0:
                 e, n, up = (float(x) for x in core.dynamics.position[0])
                 self._track.writerow(
@@ -311,6 +312,10 @@ class Vehicle:
                      int(packet.airborne), f"{packet.lat:.9f}", f"{packet.lon:.9f}",
                      f"{packet.alt:.3f}", f"{packet.battery:.3f}", packet.state]
                 )  # fmt: skip
+        if self.mav is not None:
+            self.mav.poll()
+            if self.mav.due(wall_s):
+                self._send_mavlink(wall_s)
         energy_wh = float(core.battery.energy_used_wh[0])
         core.step(neighbours)
         self._journal_records(t, energy_wh)
@@ -365,6 +370,7 @@ class Vehicle:
                 ),
                 "max_lag_s": round(self.lag_max_s, 4),
                 "fleet_wait_s": round(self.fleet_wait_s, 4),
+                **({"mavlink_received": dict(self.mav.counts)} if self.mav is not None else {}),
                 "tasks_planned": result.summary["tasks_planned"],
                 "inspections": [e.site for e in result.inspections],
             }
@@ -373,26 +379,47 @@ class Vehicle:
         transport.close()
         return robot
 
-    def _send_mavlink(self, packet: TelemetryPacket, wall_s: float) -> None:
+    def _send_mavlink(self, wall_s: float) -> None:
         assert self.mav is not None
         core = self.core
-        if wall_s >= self._mav_next_hb:
-            self.mav.heartbeat(packet.airborne, packet.state == "done")
-            self._mav_next_hb = wall_s + 1.0
-        self.mav.state(
-            t_s=packet.t,
-            lat_deg=packet.lat,
-            lon_deg=packet.lon,
-            alt_m=packet.alt,
-            height_m=float(core.dynamics.measured_position[0, 2]),
-            velocity_enu=packet.vel_enu,
-            yaw_enu_rad=float(core.dynamics.attitude[0, 2]),
-            battery_percent=packet.battery,
-            voltage_v=float(core.monitor.voltage_v[0]),
-            energy_wh=float(core.battery.energy_used_wh[0]),
-            stop=packet.stop,
-            stops=len(self.route.stops),
+        packet = _packet(self.config, core, self.route, self.seq, self.clock())
+        seq = packet.stop
+        if self._progress is not None:
+            seq = self._progress.current(packet.state, packet.stop, core.state.waypoint[0])
+        self.mav.update(
+            wall_s,
+            VehicleState(
+                lat_deg=packet.lat,
+                lon_deg=packet.lon,
+                alt_ellipsoid_m=packet.alt,
+                velocity_enu=packet.vel_enu,
+                attitude_enu=tuple(float(a) for a in core.dynamics.attitude[0]),  # type: ignore[arg-type]
+                battery_percent=packet.battery,
+                voltage_v=float(core.monitor.voltage_v[0]),
+                energy_wh=float(core.battery.energy_used_wh[0]),
+                airborne=packet.airborne,
+                state=packet.state,
+                seq=seq,
+            ),
         )
+
+
+def _mavlink_vehicle(config: VehicleConfig, vehicle: Vehicle) -> MavlinkVehicle:
+    """Open the UAV's MAVLink vehicle (system id = robot index + 1) with its parameters."""
+    assert config.mavlink is not None
+    robot = vehicle.mission.robots[vehicle.route.robot]
+    mission = config.mavlink_mission
+    parameters = VehicleParameters(
+        system_id=vehicle.route.robot + 1,
+        cruise_speed_m_s=robot.speed,
+        inspection_speed_m_s=robot.inspection_speed,
+        altitude_m=vehicle.route.altitude_m,
+        safety_distance_m=config.params.safety_distance_m,
+        speed=config.speed,
+        geoid_separation_m=mission.geoid_separation_m if mission is not None else 0.0,
+        mission_items=len(mission.items) if mission is not None else 0,
+    )
+    return MavlinkVehicle(config.mavlink, vehicle.route.robot + 1, mission, parameters)
 
 
 def fly_vehicle(
