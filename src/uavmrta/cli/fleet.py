@@ -34,6 +34,7 @@ from uavmrta.supervise.server import DEFAULT_PORT as DEFAULT_PAGE_PORT
 
 if TYPE_CHECKING:
     from uavmrta.fleet.mavlink_mission import WireMission
+
     # The command, not the fleet library, starts the page: the CLI sits above both.
     from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.supervise.live import LiveSupervisor
@@ -232,9 +233,7 @@ def mavlink_missions(plan_path: str, geoid_separation_m: float) -> dict[str, Wir
     from uavmrta.export.source import load_export_source, mission_items
     from uavmrta.fleet.mavlink_mission import WireMission
 
-    source = load_export_source(
-        plan_path, separation="none", geoid_separation_m=geoid_separation_m
-    )
+    source = load_export_source(plan_path, separation="none", geoid_separation_m=geoid_separation_m)
     return {
         route.robot_id: WireMission.from_export(
             mission_items(source, route), source.home(route), geoid_separation_m

@@ -146,6 +146,7 @@ class MavlinkVehicle:
         self.sent = 0
         self.counts: Counter[str] = Counter(handled=0, ignored=0, malformed=0)
         self._boot: float | None = None
+        self._wall = 0.0  # the wall time of the last `update`, s
         self._next_status = self._next_position = -math.inf
         self._last_attitude: tuple[float, tuple[float, float, float]] | None = None
         self._handlers: dict[str, Callable[[Any], None]] = {
@@ -175,21 +176,22 @@ class MavlinkVehicle:
         position and attitude at `POSITION_HZ`, both on the wall clock."""
         if self._boot is None:
             self._boot = wall_s
+        self._wall = wall_s
         if self.home is None:
             self.home = (state.lat_deg, state.lon_deg, self._amsl(state.alt_ellipsoid_m))
         if wall_s >= self._next_status:
             self._send_status(wall_s, state)
-            self._next_status = max(self._next_status + 1.0 / STATUS_HZ, wall_s)
+            self._next_status = _next_due(self._next_status, 1.0 / STATUS_HZ, wall_s)
         if wall_s >= self._next_position:
             self._send_position(wall_s, state)
-            self._next_position = max(self._next_position + 1.0 / POSITION_HZ, wall_s)
+            self._next_position = _next_due(self._next_position, 1.0 / POSITION_HZ, wall_s)
 
     def poll(self) -> None:
         """Answer what the ground station sent since the last call (non-blocking, bounded)."""
         for _ in range(MAX_MESSAGES_PER_POLL):
             try:
                 msg = self._conn.recv_msg()
-            except Exception:  # noqa: BLE001 - hostile bytes must never end the flight
+            except Exception:  # hostile bytes must never end the flight, whatever they raise
                 self.counts["malformed"] += 1
                 continue
             if msg is None:
@@ -423,8 +425,15 @@ class MavlinkVehicle:
             command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
         )
         self.sent += 1
-        if result == m.MAV_RESULT_ACCEPTED and self._boot is not None:
-            self._send_home(self._boot)
+        if result == m.MAV_RESULT_ACCEPTED:
+            self._send_home(self._wall)
+
+
+def _next_due(due: float, period: float, wall_s: float) -> float:
+    """Return when a message sent at ``wall_s`` (it was due at ``due``) is next due: on the
+    period's beat, or a period from now after a stall (no burst to catch up)."""
+    following = due + period
+    return following if following > wall_s else wall_s + period
 
 
 def _landed_state(m: Any, s: VehicleState) -> int:
