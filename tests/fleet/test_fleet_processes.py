@@ -28,6 +28,7 @@ from fleet_support import (
     skip_without_multicast,
 )
 
+from uavmrta.cli.fleet import mavlink_missions
 from uavmrta.fleet.auth import TAG_BYTES
 from uavmrta.fleet.journal import JOURNAL_FILE, read_journal
 from uavmrta.fleet.mesh import DROP_REASONS
@@ -159,6 +160,8 @@ def full_run(
     sink, fuzz = _MavlinkSink(), _Fuzzer(port, group_id)
     sink.start()
     fuzz.start()
+    plan_path = out.parent / "minmax-plan.json"
+    plan.save(plan_path)
     t0 = time.monotonic()
     summary = run_fleet(
         plan,
@@ -168,6 +171,7 @@ def full_run(
             out_dir=str(out),
             group_id=group_id,
             mavlink=f"udpout:127.0.0.1:{sink.port}",
+            mavlink_missions=mavlink_missions(str(plan_path), 0.0),
             key=KEY,
         ),
     )
@@ -263,29 +267,33 @@ def test_mavlink_stream_decodes_into_positions_and_battery(
         assert beat.autopilot == mavlink2.MAV_AUTOPILOT_GENERIC
         assert beat.type == mavlink2.MAV_TYPE_QUADROTOR
         with (out / robot / "track.csv").open() as fh:
-            track = {round(float(r["t_s"]) * 1000): r for r in csv.DictReader(fh)}
+            rows = list(csv.DictReader(fh))
+        fixes = np.array([[float(r[k]) for k in ("lat_deg", "lon_deg", "alt_m")] for r in rows])
         matched = 0
-        last_battery = None
+        low, high = (f(float(r["battery_percent"]) for r in rows) for f in (min, max))
         for m in msgs:
             if m.get_type() == "GLOBAL_POSITION_INT":
-                row = track[m.time_boot_ms]  # each packet's step is also a logged step
-                assert m.lat / 1e7 == pytest.approx(float(row["lat_deg"]), abs=1.5e-7)
-                assert m.lon / 1e7 == pytest.approx(float(row["lon_deg"]), abs=1.5e-7)
-                assert m.alt / 1e3 == pytest.approx(float(row["alt_m"]), abs=2e-3)
-                last_battery = float(row["battery_percent"])
+                # time_boot_ms is wall time: the nearest fix logged (every 5 steps, <= 0.5 m)
+                sent = np.array([m.lat / 1e7, m.lon / 1e7, m.alt / 1e3])
+                metres = np.abs(fixes - sent) * (1.1e5, 0.7e5, 1.0)  # deg -> m at 49 deg N
+                k = int(np.argmin(metres.sum(axis=1)))
+                assert metres[k].sum() < 3.0  # L1, m; AMSL = ellipsoidal with N = 0
                 matched += 1
-            elif m.get_type() == "BATTERY_STATUS" and last_battery is not None:
-                assert abs(m.battery_remaining - last_battery) <= 0.501  # whole %
-                last_battery = None  # a lost datagram must not pair the next one wrongly
-        assert matched > 100
+            elif m.get_type() == "BATTERY_STATUS":
+                # Sent at 1 Hz of wall time: no logged row to pair it with; within the log's.
+                assert low - 0.501 <= m.battery_remaining <= high + 0.501
+        assert matched > 20  # 5 a wall-clock second (the flight lasts ~20 s at 30x)
         print(f"{robot}: {matched} positions, {len(msgs)} MAVLink messages")
         heights = [m.relative_alt / 1e3 for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"]
         if altitude is not None:
             assert max(heights) == pytest.approx(altitude, abs=3.0)
         final = [m for m in msgs if m.get_type() == "BATTERY_STATUS"][-1]
         assert final.battery_remaining < 100
+        # Numbered as the exported items (1 Hz of wall time: not every item is seen), in order.
+        seqs = [m.seq for m in msgs if m.get_type() == "MISSION_CURRENT"]
+        total = next(m.total for m in msgs if m.get_type() == "MISSION_CURRENT")
         stops = len(next(r for r in plan.robots if r.id == robot).stops)
-        assert max(m.seq for m in msgs if m.get_type() == "MISSION_CURRENT") == stops
+        assert seqs == sorted(seqs) and stops < max(seqs) < total
 
 
 def _transit(out: Path, robot: str) -> tuple[float, float]:

@@ -188,19 +188,42 @@ class MavlinkVehicle:
 
     def poll(self) -> None:
         """Answer what the ground station sent since the last call (non-blocking, bounded)."""
+        datagrams = isinstance(getattr(self._conn, "port", None), socket.socket)
         for _ in range(MAX_MESSAGES_PER_POLL):
             try:
-                msg = self._conn.recv_msg()
+                if datagrams:
+                    messages = self._datagram_messages()
+                else:
+                    msg = self._conn.recv_msg()
+                    messages = [msg] if msg is not None else None
             except Exception:  # hostile bytes must never end the flight, whatever they raise
                 self.counts["malformed"] += 1
                 continue
-            if msg is None:
+            if messages is None:
                 break
-            self._receive(msg)
+            for msg in messages:
+                self._receive(msg)
         clients = getattr(self._conn, "clients", None)
         if isinstance(clients, set) and len(clients) > MAX_CLIENTS:
             for address in list(clients)[: len(clients) - MAX_CLIENTS]:
                 clients.discard(address)
+
+    def _datagram_messages(self) -> list[Any] | None:
+        """Return the messages of the next datagram (None: none waiting).
+
+        A datagram holds whole frames: a frame cut short must not swallow the next datagram,
+        as pymavlink's stream parser lets it, so what is left of one is dropped (malformed).
+        """
+        data = self._conn.recv()
+        if not data:
+            return None
+        mav = self._conn.mav
+        messages = [m for m in (mav.parse_buffer(bytes(data)) or []) if m is not None]
+        if len(mav.buf) - mav.buf_index > 0:
+            self.counts["malformed"] += 1
+        mav.buf, mav.buf_index = bytearray(), 0  # framing restarts
+        mav.expected_length = self._m.HEADER_LEN_V1 + 2
+        return messages
 
     def heartbeat(self, airborne: bool, done: bool) -> None:
         """Send HEARTBEAT: armed while airborne; active, standby on the pad before, or done."""
