@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
+
+# pymavlink fixes its dialect at its first import, whichever test module collects first: the
+# package's is MAVLink 2 (`uavmrta.fleet.mavlink.mavutil`), so the tests' is too.
+os.environ.setdefault("MAVLINK20", "1")
 
 import pytest
 

@@ -35,7 +35,9 @@ def test_a_limit_start_up_already_used_still_gives_a_checked_plan():
     assert report.ok
     assert result.stats["time_limit_s"] == 1.0
     assert result.stats["solver_time_s"] == MIN_SOLVER_SLICE_S
-    assert result.stats["startup_s"] >= 100.0 and result.stats["reserve_s"] == 0.1
+    # Spent before the solver: start-up, and on a cold cache the compilation it leaves out.
+    spent = result.stats["startup_s"] + result.stats.get("compile_s", 0.0)
+    assert spent >= 100.0 and result.stats["reserve_s"] == 0.1
 
 
 def test_without_a_start_the_limit_is_the_solvers():
@@ -49,7 +51,8 @@ def test_without_a_start_the_limit_is_the_solvers():
 
 def _budget(path) -> dict[str, float]:
     stats = json.loads(path.read_text())["solver"]["stats"]
-    return {k: stats[k] for k in ("time_limit_s", "solver_time_s", "startup_s", "reserve_s")}
+    keys = ("time_limit_s", "solver_time_s", "startup_s", "reserve_s", "compile_s")
+    return {k: stats[k] for k in keys if k in stats}
 
 
 def test_the_plan_records_the_split_of_the_limit(monkeypatch, capsys, tmp_path):
@@ -69,7 +72,8 @@ def test_a_limit_shorter_than_start_up_still_writes_a_checked_plan(monkeypatch, 
     code, _, _ = run(monkeypatch, capsys, "plan", "--time-limit", "1", "--out", str(out_file))
     assert code == 0
     budget = _budget(out_file)
-    assert budget["solver_time_s"] == MIN_SOLVER_SLICE_S and budget["startup_s"] >= 50.0
+    spent = budget["startup_s"] + budget.get("compile_s", 0.0)
+    assert budget["solver_time_s"] == MIN_SOLVER_SLICE_S and spent >= 50.0
     code, out, _ = run(monkeypatch, capsys, "check", str(out_file))
     assert code == 0 and "valid" in out
 
@@ -133,9 +137,11 @@ def test_compiling_kernels_is_not_counted_in_the_time_limit(monkeypatch):
 
     from uavmrta.planning import planner
 
-    started = time.monotonic() - 30.0  # 30 s ago, 29 of them compiling
-    monkeypatch.setattr(planner.COMPILE_CLOCK, "seconds", 29.0)
+    now = time.monotonic()
+    started = now - 30.0  # 30 s ago, 29 of them compiling; an earlier command's compile not
+    spans = [(started - 50.0, started - 40.0), (started + 0.5, started + 29.5)]
+    monkeypatch.setattr(planner.COMPILE_CLOCK, "spans", spans)
     granted, stats = planner._solver_budget(2.0, started, 0.1)
-    assert stats["compile_s"] == 29.0
+    assert stats["compile_s"] == pytest.approx(29.0)
     assert stats["startup_s"] == pytest.approx(1.0, abs=0.5)
     assert granted == pytest.approx(2.0 - stats["startup_s"] - 0.1, abs=1e-3)

@@ -104,12 +104,14 @@ class VehicleState:
     seq: int
 
 
-def _mavutil() -> Any:
+def mavutil() -> Any:
+    """Return pymavlink's ``mavutil`` with the MAVLink 2 dialect: the one way the package loads
+    pymavlink, since the dialect is fixed by whichever import comes first."""
     # pymavlink reads MAVLINK20 when its dialect module is first loaded.
     os.environ.setdefault("MAVLINK20", "1")
-    from pymavlink import mavutil
+    from pymavlink import mavutil as loaded
 
-    return mavutil
+    return loaded
 
 
 class MavlinkVehicle:
@@ -132,9 +134,9 @@ class MavlinkVehicle:
         mission, and home at the first fix)."""
         if not 1 <= system_id <= 255:
             raise ValueError(f"MAVLink system id must be in 1..255, got {system_id}")
-        mavutil = _mavutil()
-        self._m = mavutil.mavlink
-        self._conn = mavutil.mavlink_connection(
+        loaded = mavutil()
+        self._m = loaded.mavlink
+        self._conn = loaded.mavlink_connection(
             endpoint, source_system=system_id, source_component=1, robust_parsing=True
         )
         _bind_loopback(self._conn, endpoint)

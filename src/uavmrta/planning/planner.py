@@ -74,16 +74,17 @@ def compile_kernels() -> None:
 
 
 class _CompileClock:
-    """The seconds numba has spent compiling kernels in this process (top-level compilations:
-    a kernel compiled while another compiles counts once).
+    """When numba compiled kernels in this process: top-level compilations, as (start, end)
+    `time.monotonic` readings (a kernel compiled while another compiles counts once).
 
     A first run after installing compiles for tens of seconds; that wait is the install's,
     not the user's search time, so a whole-command ``--time-limit`` does not count it
-    (`_solver_budget`). A kernel loaded from numba's cache is no compilation.
+    (`_solver_budget`). A kernel loaded from numba's cache is no compilation, so the list stays
+    short: one entry per kernel compiled, a few dozen at most.
     """
 
     def __init__(self) -> None:
-        self.seconds = 0.0
+        self.spans: list[tuple[float, float]] = []
         self._depth = 0
         self._since = 0.0
 
@@ -95,7 +96,11 @@ class _CompileClock:
     def on_end(self) -> None:
         self._depth = max(self._depth - 1, 0)
         if self._depth == 0:
-            self.seconds += time.monotonic() - self._since
+            self.spans.append((self._since, time.monotonic()))
+
+    def seconds_since(self, started: float) -> float:
+        """Return the seconds spent compiling since ``started``."""
+        return sum(max(0.0, end - max(start, started)) for start, end in self.spans)
 
 
 COMPILE_CLOCK = _CompileClock()
@@ -125,7 +130,7 @@ def _solver_budget(
         return None, {}
     if started is None:
         return time_limit, {"time_limit_s": time_limit, "solver_time_s": time_limit}
-    compiling = COMPILE_CLOCK.seconds
+    compiling = COMPILE_CLOCK.seconds_since(started)
     spent = time.monotonic() - started - compiling
     granted = solver_seconds(time_limit, spent, reserve_s)
     return granted, {

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uavmrta.errors import InputError
+from uavmrta.fleet.mavlink import mavutil
 from uavmrta.mission.airframe import F450_CLASS, Airframe
 from uavmrta.sim.flight_logs import TimeSeries
 
@@ -318,6 +319,7 @@ def read_dataflash(path: Path) -> PowerSeries:
     """Return the series of an ArduPilot DataFlash ``.bin`` log (messages in the module doc)."""
     _check_size(path)
     with _parsing(path, "DataFlash log"):
+        mavutil()  # the MAVLink 2 dialect, before DFReader loads one
         from pymavlink import DFReader
 
         reader = DFReader.DFReader_binary(str(path))
@@ -373,9 +375,7 @@ def read_tlog(path: Path) -> PowerSeries:
     """Return the series of a MAVLink telemetry ``.tlog`` (messages in the module docstring)."""
     _check_size(path)
     with _parsing(path, "MAVLink telemetry log"):
-        from pymavlink import mavutil
-
-        reader = mavutil.mavlink_connection(str(path), robust_parsing=True)
+        reader = mavutil().mavlink_connection(str(path), robust_parsing=True)
         reader.filename = str(path)
         types = [
             "BATTERY_STATUS",
