@@ -25,7 +25,7 @@ import os
 import secrets
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fnmatch import fnmatchcase
 from pathlib import Path, PurePosixPath
 from typing import IO, Any, TextIO, cast
@@ -34,6 +34,10 @@ from uavmrta.errors import InputError
 
 TEMPORARY_GLOB = ".*.tmp"
 """What the temporary files of `open_text_atomic` and the writers over it look like."""
+
+PLAN_COPY = "plan.json"
+"""The copy of the plan flown that `simulate`, `run` and `fleet` write beside their logs, so
+that the folder alone replays (`uavmrta supervise --replay`)."""
 
 _SHOWN = 3
 """Strangers named in a refusal; the walk stops once it has found this many."""
@@ -203,6 +207,10 @@ class OutputFolder:
             if len(names) == len(parts) and all(map(fnmatchcase, parts, names)):
                 return True
         return False
+
+    def including(self, *patterns: str) -> OutputFolder:
+        """Return this layout with ``patterns`` written too (a command writing more files)."""
+        return replace(self, patterns=(*self.patterns, *patterns))
 
     def summary_kind(self, folder: Path) -> str:
         """Return what the summary in ``folder`` says of it: ``"ours"`` (a summary of this

@@ -65,6 +65,8 @@ def test_totals_and_tasks_match_the_simulation_summary(run_dir, summary):
         )
         plan = json.loads((run_dir / objective / "plan.json").read_text())
         assert numbers["planned_objective"] == plan["objective_value"]
+        # the flight folder holds its plan too, so that it replays alone (`supervise`)
+        assert json.loads((run_dir / objective / "flight" / "plan.json").read_text()) == plan
     assert summary["minsum_robots"] == ["r3", "r4"]
 
 

@@ -132,5 +132,7 @@ def test_the_live_page_follows_a_flying_fleet(tmp_path):
     assert done == 15 and statuses == ["done"] * 4, (done, statuses)
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["tasks_performed"] == 15
+    # the fleet's folder holds the plan it flew
+    assert json.loads((tmp_path / "out" / "plan.json").read_text()) == plan
     assert (tmp_path / "live-midway.png").stat().st_size > 10_000
     print(json.dumps({"screenshots": str(tmp_path)}))

@@ -84,3 +84,41 @@ def test_supervise_refuses_bad_input_with_exit_2(monkeypatch, capsys, folder, tm
         monkeypatch, capsys, "supervise", "--replay", str(bare), "--plan", str(bare / "nope.json")
     )
     assert code == 2 and "cannot read plan file" in err
+
+
+def test_a_simulate_folder_replays_without_plan(monkeypatch, capsys, tmp_path):
+    """`simulate` writes its plan beside its logs, so `supervise --replay DIR` needs no --plan;
+    and `--overwrite` knows that file as its own, even in a folder whose writing was cut."""
+    import urllib.request
+
+    from supervise_helpers import GOLDEN_PLAN
+
+    from uavmrta.supervise.server import SupervisionServer
+
+    out = tmp_path / "sim"
+    assert run(monkeypatch, capsys, "simulate", str(GOLDEN_PLAN), "--out", str(out))[0] == 0
+    assert MissionPlan.load(out / "plan.json").to_document() == golden_document()
+    served: dict[str, dict] = {}
+
+    def serve_once(server: SupervisionServer) -> None:
+        server.start()
+        for name in ("scene", "replay"):
+            with urllib.request.urlopen(f"{server.url}api/{name}", timeout=30) as answer:
+                served[name] = json.loads(answer.read())
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(SupervisionServer, "serve_forever", serve_once)
+    code, err = run(monkeypatch, capsys, "supervise", "--replay", str(out), "--port", "0")
+    assert code == 0, err
+    assert [r["id"] for r in served["replay"]["robots"]] == ["r1", "r2", "r3", "r4"]
+    assert len(served["scene"]["tasks"]) == 15
+    (out / "summary.json").unlink()  # a run cut short: the folder is still simulate's own
+    args = ("simulate", str(GOLDEN_PLAN), "--out", str(out), "--overwrite")
+    assert run(monkeypatch, capsys, *args)[0] == 0
+    assert (out / "summary.json").is_file() and (out / "plan.json").is_file()
+
+
+def golden_document() -> dict:
+    from supervise_helpers import golden_plan
+
+    return golden_plan().to_document()

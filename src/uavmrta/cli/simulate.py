@@ -33,12 +33,13 @@ def simulate(
     turbulence: str | None,
 ) -> None:
     """Fly PLAN (a mission plan file) in the batch simulator and write its logs to --out."""
+    from uavmrta.files import PLAN_COPY
     from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.sim.flight_logs import FLIGHT_LOGS
     from uavmrta.sim.simulator import simulate as fly
 
     plan, mission = MissionPlan.load_flyable(plan_path, "flown")
-    output_folder(out_dir, FLIGHT_LOGS, overwrite)
+    output_folder(out_dir, FLIGHT_LOGS.including(PLAN_COPY), overwrite)
     # The wind flown: the option's, else the one the plan was priced in, else the mission's.
     flown_wind = wind or plan.wind or mission.wind
     if flown_wind is not None and not flown_wind.calm:
@@ -49,7 +50,9 @@ def simulate(
         )
     with err.status("flying the plan..."):
         result = fly(plan, seed=seed, wind=gusts(mission, flown_wind, turbulence))
-    written = result.save(out_dir)
+    # The plan beside its logs, before the summary that completes the folder, so that the
+    # folder alone replays (`uavmrta supervise --replay`).
+    written = {"plan": plan.save(Path(out_dir) / PLAN_COPY), **result.save(out_dir)}
     table = Table(title=f"simulation of {plan_path}", title_justify="left")
     for column in ("robot", "status", "tasks", "flight time s", "energy Wh", "planned cost"):
         table.add_column(column, justify="left" if column in ("robot", "status") else "right")

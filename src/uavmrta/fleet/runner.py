@@ -35,7 +35,14 @@ from typing import Any
 
 import numpy as np
 
-from uavmrta.files import OutputFolder, child_path, make_folder, remove_file, write_json_atomic
+from uavmrta.files import (
+    PLAN_COPY,
+    OutputFolder,
+    child_path,
+    make_folder,
+    remove_file,
+    write_json_atomic,
+)
 from uavmrta.fleet.auth import PacketKey
 from uavmrta.fleet.journal import JOURNAL_FILE, read_journal
 from uavmrta.fleet.mesh import DEFAULT_TIMEOUT_S, DROP_REASONS
@@ -55,6 +62,7 @@ FLEET_OUTPUT = OutputFolder(
     "uavmrta fleet logs",
     (
         "summary.json",
+        PLAN_COPY,
         "*/",
         *(f"*/{name}" for name in ("track.csv", "vehicle.json", JOURNAL_FILE, *LOG_FILES)),
     ),
@@ -143,6 +151,8 @@ def run_fleet(plan: MissionPlan, config: FleetConfig | None = None) -> dict[str,
     # An earlier run's results in this folder must not pass for this run's (the CLI clears
     # the whole earlier output first; this guards a direct call).
     remove_file(out / "summary.json")
+    if temp is None:  # the plan flown, beside its logs (`uavmrta supervise --replay`)
+        plan.save(out / PLAN_COPY)
     for r in routes:
         for name in ("vehicle.json", "track.csv", JOURNAL_FILE):
             remove_file(child_path(out, r.robot_id) / name)

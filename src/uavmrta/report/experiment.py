@@ -20,6 +20,7 @@ from typing import Any
 from uavmrta import __version__
 from uavmrta.costs.flight import CostModel
 from uavmrta.files import (
+    PLAN_COPY,
     OutputFolder,
     make_folder,
     open_text_atomic,
@@ -61,7 +62,11 @@ RUN_OUTPUT = OutputFolder(
         *(f"{objective}/" for objective in OBJECTIVES),
         *(f"{objective}/plan.json" for objective in OBJECTIVES),
         *(f"{objective}/flight/" for objective in OBJECTIVES),
-        *(f"{objective}/flight/{name}" for objective in OBJECTIVES for name in LOG_FILES),
+        *(
+            f"{objective}/flight/{name}"
+            for objective in OBJECTIVES
+            for name in (*LOG_FILES, PLAN_COPY)
+        ),
     ),
     summary="summary.json",
     summary_format=RUN_SUMMARY_FORMAT,
@@ -104,6 +109,8 @@ def run_experiments(
         plan.save(folder / "plan.json")
         say(f"flying {objective}")
         flown = simulate(plan, seed=seed, wind=wind)
+        make_folder(folder / "flight")
+        plan.save(folder / "flight" / PLAN_COPY)  # the flight folder alone replays
         flown.save(folder / "flight")
         plans[objective] = plan
         logs[objective] = read_flight_logs(folder / "flight")

@@ -27,6 +27,7 @@ times a second).
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections import Counter
@@ -59,6 +60,8 @@ MIN_SILENCE_WALL_S = 0.5
 TRAIL_STEP_S = 0.5
 #: Wall-clock time between two server-sent updates, s.
 EVENT_PERIOD_S = 0.1
+#: Ground speed below which a UAV hovers and its course means nothing, m/s.
+HOVER_M_S = 0.2
 #: Robot id the supervisor's table uses for itself: not a robot id of a plan.
 _OWN_ID = "(supervisor)"
 #: Datagrams heard, none authentic, before a page given a key says (once) it may be the wrong one.
@@ -75,6 +78,15 @@ class _Uav:
     heard_wall: float = 0.0
     done_stops: int = 0
     trail: list[tuple[float, float, float]] = field(default_factory=list)
+
+
+def motion(vel_enu: tuple[float, float, float]) -> dict[str, float | None]:
+    """Return the ground speed (m/s) and course (degrees clockwise from north, None when
+    hovering: a course below 0.2 m/s is noise) of a packet's measured velocity."""
+    east, north, _ = vel_enu
+    speed = math.hypot(east, north)
+    course = math.degrees(math.atan2(east, north)) % 360.0 if speed >= HOVER_M_S else None
+    return {"speed": round(speed, 2), "heading": None if course is None else round(course, 1)}
 
 
 class LiveState:
@@ -295,6 +307,7 @@ class LiveState:
                             "east": round(uav.enu[0], 2),
                             "north": round(uav.enu[1], 2),
                             "up": round(uav.enu[2], 2),
+                            **motion(p.vel_enu),
                             "lat": p.lat,
                             "lon": p.lon,
                             "battery": round(p.battery, 1),

@@ -4,9 +4,11 @@ Both are plain JSON documents (format ``uavmrta-supervise``, version 1) the page
 
 - the **scene** (`scene_document`): the grid (size, cell size, blocked cells as text rows, north
   row first), the measurement types with their colours, every site (id, centre in ENU metres and
-  WGS-84, radius, measurements, depot), the circular obstacles, and per robot its planned stops;
+  WGS-84, radius, measurements, depot), the circular obstacles, and per robot its planned stops
+  and battery reserve (% of capacity: its airframe's `battery_reserve_fraction`);
 - the **replay** (`replay_document`): per robot that flew, its track from ``timeseries.csv``
-  (time s, east m, north m, reported battery %) and final status from ``summary.json``; every
+  (time s, east m, north m, reported battery %, and height m, ground speed m/s, heading
+  degrees from north when the logs hold them) and final status from ``summary.json``; every
   task with the robot that did it and when (``inspections.csv``), null if it was not done.
 
 Frames: ENU metres from the grid's south-west corner, as the simulator logs them; latitude and
@@ -15,6 +17,8 @@ longitude through the one geodesy module.
 
 from __future__ import annotations
 
+import csv
+import math
 from pathlib import Path
 from typing import Any
 
@@ -66,9 +70,11 @@ def scene_document(plan: MissionPlan) -> dict[str, Any]:
         }
         for n, site in enumerate(mission.sites)
     ]
+    reserve = {r.id: 100.0 * r.airframe.battery_reserve_fraction for r in mission.robots}
     robots = [
         {
             "id": robot.id,
+            "reserve_percent": reserve.get(robot.id),
             "stops": [
                 {"site": s.site_id, "tasks": list(s.tasks), "measurements": list(s.measurements)}
                 for s in robot.stops
@@ -105,6 +111,7 @@ def scene_document(plan: MissionPlan) -> dict[str, Any]:
 def replay_document(folder: str | Path) -> dict[str, Any]:
     """Return a simulation output folder as tracks, statuses and task completions."""
     logs = read_flight_logs(folder)
+    motions = _motions(Path(folder) / "timeseries.csv")
     robots = []
     for robot in logs.robots:
         series = logs.timeseries.get(robot)
@@ -118,6 +125,7 @@ def replay_document(folder: str | Path) -> dict[str, Any]:
                 "east": _rounded(series["east_m"], 2),
                 "north": _rounded(series["north_m"], 2),
                 "battery": _rounded(series["reported_battery_percent"], 1),
+                **motions.get(robot, {}),
             }
         )
     done = [
@@ -139,6 +147,29 @@ def replay_document(folder: str | Path) -> dict[str, Any]:
         "robots": robots,
         "inspections": sorted(done, key=lambda d: d["t"]),
     }
+
+
+def _motions(path: Path) -> dict[str, dict[str, list[float]]]:
+    """Return per robot its height above the ground (m), ground speed (m/s) and heading
+    (degrees clockwise from north) of ``timeseries.csv``; none for logs without those columns.
+
+    `read_flight_logs` reads only what the report needs; these columns are the page's alone.
+    """
+    columns = {"height_m": "height", "speed_m_s": "speed", "yaw_rad": "heading"}
+    found: dict[str, dict[str, list[float]]] = {}
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            for row in csv.DictReader(fh):
+                if any(row.get(c) in (None, "") for c in columns):
+                    return {}
+                mine = found.setdefault(row["robot"], {name: [] for name in columns.values()})
+                mine["height"].append(round(float(row["height_m"]), 1))
+                mine["speed"].append(round(float(row["speed_m_s"]), 2))
+                compass = (90.0 - math.degrees(float(row["yaw_rad"]))) % 360.0
+                mine["heading"].append(round(compass, 1))
+    except (OSError, UnicodeDecodeError, ValueError, csv.Error):
+        return {}  # read_flight_logs has read this file: a column it does not need is bad
+    return found
 
 
 def _rounded(values: Any, decimals: int) -> list[float]:
