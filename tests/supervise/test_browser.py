@@ -8,6 +8,7 @@ downloads a browser here: it drives the system one by its path.
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from supervise_helpers import CHROMIUM, CHROMIUM_FLAGS, csp_violations, replay_folder, wait_until
@@ -73,6 +74,23 @@ def test_the_replay_draws_everything_and_moves(page_url, tmp_path):
             assert page.text_content("#clock").startswith("T+00:")
             battery = page.text_content("#uav-table tbody tr td.battery")
             assert battery.endswith("%") and float(battery.split()[0]) < 100
+            # altitude, ground speed and heading of the logs, at the paused time
+            row = page.locator("#uav-table tbody tr").first
+            assert re.fullmatch(r"\d+\.\d m", row.locator("td.alt").text_content())
+            assert re.fullmatch(r"\d+\.\d m/s", row.locator("td.speed").text_content())
+            assert re.fullmatch(r"\d{1,3}\u00b0", row.locator("td.heading").text_content())
+            # a scale bar as long on screen as the metres it says, and a north arrow
+            metres = float(page.get_attribute("#scale-bar", "data-metres"))
+            assert page.text_content("#scale-bar text") == f"{metres:g} m"
+            ratio = page.evaluate(
+                """() => document.querySelector('#scale-bar rect.bar').getBoundingClientRect().width
+                    / document.querySelector('rect.cell-free').getBoundingClientRect().width"""
+            )
+            width_m = scene["grid"]["nx"] * scene["grid"]["cell_size"]
+            assert ratio == pytest.approx(metres / width_m, rel=0.01)
+            assert 0 < metres <= width_m / 4
+            assert page.text_content("#north-arrow text") == "N"
+            assert page.locator("#north-arrow path").is_visible()
             page.screenshot(path=str(tmp_path / "replay-midway.png"))
             # the end of the replay: every task done, every UAV home
             page.fill("#seek", "1000")

@@ -153,6 +153,9 @@ class LiveState:
         self.timeout_s, self.min_silence_wall_s = timeout_s, min_silence_wall_s
         self._lock = threading.Lock()
         self._extra: Counter[str] = Counter()
+        #: Re-allocations to show as alerts, each ``{"t": mission s, "text": words}``: the hook
+        #: of the re-allocation still to be built (issue 17); nothing fills it yet.
+        self.reallocations: list[dict[str, Any]] = []
         self._reset(group_id)
 
     def _reset(self, group_id: str | None) -> None:
@@ -334,6 +337,7 @@ class LiveState:
                 "hint": self._hint(counts),
                 "robots": robots,
                 "inspections": list(self._inspections),
+                "reallocations": list(self.reallocations),
             }
 
     def events(self, stop: threading.Event) -> Iterator[tuple[str, dict[str, Any]]]:

@@ -107,10 +107,14 @@ function drawScene(scene) {
            group);
       });
     }
-    const label = el("text", { x: 0, y: 0, "font-size": 3.5, "text-anchor": "middle",
-      transform: `translate(${s.east} ${s.north + s.radius + 2.5 + 0.9 * s.measurements.length}) scale(1 -1)` }, group);
+    // Above the markers and trails (#labels is drawn last), with a halo: never covered.
+    const label = el("text", { class: "site-label", "data-site": s.id, x: 0, y: 0, "font-size": 3.5,
+      "text-anchor": "middle",
+      transform: `translate(${s.east} ${s.north + s.radius + 2.5 + 0.9 * s.measurements.length}) scale(1 -1)` },
+      document.getElementById("labels"));
     label.textContent = s.id;
   }
+  drawScaleAndNorth(width, height, pad);
   const legend = document.getElementById("legend");
   for (const m of scene.measurements) {
     const li = html("li", { "data-measurement": m.id }, undefined, legend);
@@ -123,6 +127,49 @@ function drawScene(scene) {
     swatch(c, li);
     li.appendChild(document.createTextNode(text));
   }
+}
+
+// A scale bar (1, 2 or 5 x 10^k metres, at most a quarter of the map) at the bottom left and a
+// north arrow at the top right, in the unflipped overlay: map units are metres, north is up.
+function drawScaleAndNorth(width, height, pad) {
+  const overlay = document.getElementById("overlay");
+  const size = Math.max(width, height) / 45;
+  const quarter = width / 4, decade = 10 ** Math.floor(Math.log10(quarter));
+  const metres = [5, 2, 1].map((k) => k * decade).find((m) => m <= quarter);
+  const bar = el("g", { id: "scale-bar", "data-metres": metres,
+                        transform: `translate(${pad / 4} ${height + pad / 2})` }, overlay);
+  el("rect", { class: "backdrop", x: -size / 3, y: -1.6 * size, width: metres + size * 2 / 3,
+               height: 2.1 * size }, bar);
+  el("rect", { class: "bar", x: 0, y: 0, width: metres, height: size / 4 }, bar);
+  el("text", { x: metres / 2, y: -size / 3, "font-size": size, "text-anchor": "middle" }, bar)
+    .textContent = `${metres} m`;
+  const arrow = el("g", { id: "north-arrow", transform: `translate(${width - pad / 2} ${pad / 2})` }, overlay);
+  el("rect", { class: "backdrop", x: -size, y: -0.5 * size, width: 2 * size, height: 4.2 * size }, arrow);
+  el("path", { d: `M 0 ${0.2 * size} L ${0.6 * size} ${2.4 * size} L 0 ${1.9 * size} L ${-0.6 * size} ${2.4 * size} Z` }, arrow);
+  el("text", { x: 0, y: 3.5 * size, "font-size": size, "text-anchor": "middle" }, arrow).textContent = "N";
+}
+
+// Alerts (lost UAV, low battery, dropped packets, re-allocation) with their mission time;
+// `show` takes the whole list [{key, t, kind, text}] and redraws only when it changed.
+function alertList() {
+  const ul = document.getElementById("alerts");
+  let drawn = "";
+  return function show(alerts) {
+    const sorted = [...alerts].sort((a, b) => a.t - b.t);
+    const text = JSON.stringify(sorted);
+    if (text === drawn) return;
+    drawn = text;
+    ul.replaceChildren();
+    for (const a of sorted) {
+      const li = html("li", { class: `alert ${a.kind}`, "data-kind": a.kind, "data-key": a.key }, undefined, ul);
+      html("time", {}, clockText(a.t), li);
+      li.append(a.text);
+    }
+  };
+}
+
+function lowBatteryText(id, battery, reserve) {
+  return `${id} battery ${battery.toFixed(1)} % below its ${reserve.toFixed(0)} % reserve`;
 }
 
 // The page's parts shared by replay and live: UAV rows, markers, trails, task list; `paint`
@@ -138,13 +185,15 @@ function buildPage(scene, ids, mode) {
   const robots = ids.map((id, n) => {
     const c = PALETTE[n % PALETTE.length];
     const row = html("tr", { "data-robot": id }, undefined, tbody);
-    const cells = ["id", "battery", "task", "status"].map((k) => html("td", { class: k }, "", row));
+    const cells = ["id", "battery", "alt", "speed", "heading", "task", "status"].map(
+      (k) => html("td", { class: k }, "", row));
     swatch(c, cells[0]);
     cells[0].append(id);
     return {
       id, row, cells,
-      trail: el("polyline", { class: "trail", "data-robot": id, stroke: c, "stroke-width": 0.6 }, trails),
-      marker: el("circle", { class: "uav", "data-robot": id, r: 2.2, fill: c, "stroke-width": 0.4 }, uavs),
+      // Hidden until the UAV's first fix: a marker without one would sit at the map's origin.
+      trail: el("polyline", { class: "trail unfixed", "data-robot": id, stroke: c, "stroke-width": 0.6 }, trails),
+      marker: el("circle", { class: "uav unfixed", "data-robot": id, r: 2.2, fill: c, "stroke-width": 0.4 }, uavs),
     };
   });
   const taskList = document.getElementById("task-list");
@@ -163,24 +212,55 @@ function buildPage(scene, ids, mode) {
     }
     frame.robots.forEach((f, n) => {
       const r = robots[n];
-      if (f.east === undefined) { r.cells[3].textContent = f.status; return; }
+      if (f.east === undefined) { r.cells[6].textContent = f.status; return; }
+      r.marker.classList.remove("unfixed");
+      r.trail.classList.remove("unfixed");
       r.marker.setAttribute("cx", f.east.toFixed(2));
       r.marker.setAttribute("cy", f.north.toFixed(2));
       r.trail.setAttribute("points", f.trail.map((p) => `${p[0]},${p[1]}`).join(" "));
       r.cells[1].textContent = `${f.battery.toFixed(1)} %`;
-      r.cells[2].textContent = f.task;
-      r.cells[3].textContent = f.status;
+      r.cells[2].textContent = f.alt === undefined ? "-" : `${f.alt.toFixed(1)} m`;
+      r.cells[3].textContent = f.speed === undefined ? "-" : `${f.speed.toFixed(1)} m/s`;
+      r.cells[4].textContent = f.heading === undefined || f.heading === null ? "-" : `${Math.round(f.heading) % 360}\u00b0`;
+      r.cells[5].textContent = f.task;
+      r.cells[6].textContent = f.status;
       r.marker.classList.toggle("lost", f.lost);
       r.row.classList.toggle("lost", f.lost);
     });
     document.getElementById("clock").textContent = clockText(frame.t);
+    showAlerts(frame.alerts);
   }
+  const showAlerts = alertList();
   return { robots, paint };
+}
+
+// Every alert of a replay, with its time: a UAV's first sample below its battery reserve, and
+// its end when it ended other than "mission complete" (the page shows those up to its clock).
+function replayAlerts(scene, replay) {
+  const reserveOf = Object.fromEntries(scene.robots.map((r) => [r.id, r.reserve_percent]));
+  const alerts = [];
+  for (const track of replay.robots) {
+    const reserve = reserveOf[track.id];
+    const low = reserve === undefined || reserve === null ? -1 : track.battery.findIndex((b) => b < reserve);
+    if (low >= 0) {
+      alerts.push({ key: `battery:${track.id}`, t: track.t[low], kind: "battery",
+                    text: lowBatteryText(track.id, track.battery[low], reserve) });
+    }
+    if (track.status !== "mission complete" && track.t.length) {
+      alerts.push({ key: `lost:${track.id}`, t: track.t[track.t.length - 1], kind: "lost",
+                    text: `${track.id} lost (${track.status})` });
+    }
+  }
+  for (const [n, r] of (replay.reallocations || []).entries()) {
+    alerts.push({ key: `reallocation:${n}`, t: r.t, kind: "reallocation", text: r.text });
+  }
+  return alerts;
 }
 
 function setupReplay(scene, replay) {
   const ui = buildPage(scene, replay.robots.map((r) => r.id), "replay");
   const stopsOf = Object.fromEntries(scene.robots.map((r) => [r.id, r.stops]));
+  const alerts = replayAlerts(scene, replay);
   const state = { t: 0, playing: false, speed: 10, duration: replay.duration_s, frames: 0 };
   const seek = document.getElementById("seek"), play = document.getElementById("play");
 
@@ -195,13 +275,15 @@ function setupReplay(scene, replay) {
       const ended = t >= track.t[track.t.length - 1];
       const lost = ended && track.status !== "mission complete";
       const next = (stopsOf[track.id] || []).find((s) => s.tasks.some((k) => !done.has(k)));
+      const at = (key) => (track[key] ? track[key][p.i] : undefined);
       return {
         east: p.east, north: p.north, battery: p.battery, trail, lost,
+        alt: at("height"), speed: at("speed"), heading: at("heading"),
         task: next ? `${next.site}: ${next.measurements.join(", ")}` : (ended ? "-" : "return to depot"),
         status: lost ? `lost (${track.status})` : (ended ? track.status : (t > 0 ? "flying" : "on the pad")),
       };
     });
-    ui.paint({ t, done, robots });
+    ui.paint({ t, done, robots, alerts: alerts.filter((a) => a.t <= t) });
     seek.value = String(Math.round(1000 * t / Math.max(state.duration, 1e-9)));
     state.frames++;
   }
@@ -234,8 +316,56 @@ function setupReplay(scene, replay) {
 // far, then an `update` ten times a second whose positions extend the trails.
 function setupLive(scene, events) {
   const measurementOf = Object.fromEntries(scene.tasks.map((task) => [task.index, task.measurement]));
-  const state = { t: 0, frames: 0, events: 0, live: null, errors: 0 };
+  const state = { t: 0, frames: 0, events: 0, live: null, errors: 0, lastPacketMs: null };
+  const reserveOf = Object.fromEntries(scene.robots.map((r) => [r.id, r.reserve_percent]));
+  const alerts = new Map();  // key -> {key, t, kind, text}: raised once, kept
+  const lostNow = {}, episodes = {};  // per UAV: lost now, times it turned lost
   let ui = null, trails = null;
+
+  function raise(key, t, kind, text) {
+    const old = alerts.get(key);
+    alerts.set(key, { key, t: old ? old.t : t, kind, text });
+  }
+
+  // Alerts of one update: a UAV turning lost (again after being heard), below its reserve,
+  // datagrams dropped (by reason, counted), and each re-allocation the live document lists.
+  function takeAlerts(live) {
+    live.robots.forEach((r) => {
+      const lost = r.status === "lost";
+      if (lost && !lostNow[r.id]) episodes[r.id] = (episodes[r.id] || 0) + 1;
+      lostNow[r.id] = lost;
+      if (lost) raise(`lost:${r.id}:${episodes[r.id]}`, live.t, "lost", `${r.id} lost (silent ${r.silent_s.toFixed(1)} s)`);
+      const reserve = reserveOf[r.id];
+      if (r.battery !== undefined && reserve !== undefined && reserve !== null && r.battery < reserve) {
+        raise(`battery:${r.id}`, live.t, "battery", lowBatteryText(r.id, r.battery, reserve));
+      }
+    });
+    for (const reason of DROP_REASONS) {
+      const n = live.counts[reason] || 0;
+      if (n > 0) raise(`dropped:${reason}`, live.t, "dropped", `${n} ${reason} packet${n === 1 ? "" : "s"} dropped`);
+    }
+    for (const [n, r] of (live.reallocations || []).entries()) {
+      raise(`reallocation:${n}`, r.t, "reallocation", r.text);
+    }
+  }
+
+  // The banner: the page's server gone (the stream broke: the fleet ended or crashed), or no
+  // packet from any UAV for the fleet's timeout; either way, how long since the last packet.
+  function showBanner() {
+    const banner = document.getElementById("banner");
+    const live = state.live;
+    const since = state.lastPacketMs === null ? null : (Date.now() - state.lastPacketMs) / 1000;
+    const ago = since === null ? "no packet heard" : `last packet ${since.toFixed(1)} s ago`;
+    let text = null;
+    if (window.uavmrta.source.readyState !== EventSource.OPEN) {
+      text = `disconnected from the supervision server: ${ago}`;
+    } else if (live && since !== null && since > live.timeout_s) {
+      text = `disconnected: no packet from any UAV, ${ago}`;
+    }
+    banner.hidden = text === null;
+    banner.textContent = text || "";
+    document.body.classList.toggle("disconnected", text !== null);
+  }
 
   function taskText(r) {
     if (r.state === "done") return "-";
@@ -255,10 +385,12 @@ function setupLive(scene, events) {
       const lost = r.status === "lost";
       return {
         east: r.east, north: r.north, battery: r.battery, trail, lost, task: taskText(r),
+        alt: r.up, speed: r.speed, heading: r.heading,
         status: lost ? `lost (silent ${r.silent_s.toFixed(1)} s)` : r.status,
       };
     });
-    ui.paint({ t: live.t, done, robots });
+    takeAlerts(live);
+    ui.paint({ t: live.t, done, robots, alerts: [...alerts.values()] });
     const c = live.counts;
     const dropped = DROP_REASONS.map((k) => `${k} ${c[k] || 0}`);
     document.getElementById("packets").textContent = `accepted ${c.accepted || 0}; dropped: ${dropped.join(", ")}`;
@@ -277,6 +409,8 @@ function setupLive(scene, events) {
     }
     state.live = live;
     state.events++;
+    const heard = live.robots.filter((r) => r.silent_s !== undefined).map((r) => r.silent_s);
+    if (heard.length) state.lastPacketMs = Date.now() - 1000 * Math.min(...heard);
     render();
     window.uavmrta.ready = true;
   }
@@ -284,8 +418,9 @@ function setupLive(scene, events) {
   const source = new EventSource(events);
   source.addEventListener("snapshot", (m) => take("snapshot", m));
   source.addEventListener("update", (m) => take("update", m));
-  source.onerror = () => { state.errors++; };
+  source.onerror = () => { state.errors++; showBanner(); };
   window.uavmrta.source = source;
+  setInterval(showBanner, 250);
 }
 
 function fetchJSON(path) {
