@@ -22,7 +22,7 @@ import pytest
 from supervise_helpers import CHROMIUM, CHROMIUM_FLAGS, csp_violations, golden_plan, wait_until
 
 from uavmrta.fleet.transport import DEFAULT_GROUP, multicast_problem
-from uavmrta.planning.mission_plan import mission_digest
+from uavmrta.planning.mission_plan import MissionPlan, mission_digest
 
 #: A circular obstacle over cells the map already blocks (west of the site), so that the
 #: plan's costs stay those of the mission and the page has a circle to draw.
@@ -133,6 +133,7 @@ def test_the_live_page_follows_a_flying_fleet(tmp_path):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["tasks_performed"] == 15
     # the fleet's folder holds the plan it flew
-    assert json.loads((tmp_path / "out" / "plan.json").read_text()) == plan
+    flown = MissionPlan.load(plan_path).to_document()
+    assert MissionPlan.load(tmp_path / "out" / "plan.json").to_document() == flown
     assert (tmp_path / "live-midway.png").stat().st_size > 10_000
     print(json.dumps({"screenshots": str(tmp_path)}))

@@ -27,7 +27,8 @@ if TYPE_CHECKING:
     "--replay",
     "replay_dir",
     type=click.Path(file_okay=False),
-    help="A simulation output folder (written by `simulate` or `run`) to play back.",
+    help="A simulation output folder (written by `simulate`, or a `run` objective's flight/) "
+    "to play back; it holds its plan.json.",
 )
 @click.option(
     "--plan",
