@@ -78,14 +78,16 @@ def test_the_default_folder_is_replaced_by_a_rerun_keeping_the_users_files(
     code, _, err = run_cli(monkeypatch, capsys, "simulate", str(solo_plan), "--seed", "2")
     assert code == 0 and "replacing the earlier simulation logs in sim-out" in err
     assert json.loads((tmp_path / "sim-out" / "summary.json").read_text())["seed"] == 2
-    (tmp_path / "sim-out" / "plan.json").write_text("the user's copy, for the replay")
+    (tmp_path / "sim-out" / "notes.txt").write_text("the user's notes")
     code, _, err = run_cli(monkeypatch, capsys, "simulate", str(solo_plan), "--seed", "4")
     assert code == 0, err
-    assert (tmp_path / "sim-out" / "plan.json").read_text() == "the user's copy, for the replay"
+    # plan.json is simulate's own now (the plan flown); a user's other file is kept
+    assert (tmp_path / "sim-out" / "plan.json").is_file()
+    assert (tmp_path / "sim-out" / "notes.txt").read_text() == "the user's notes"
     # Cut short: no summary says the folder is a simulation's, so a stranger in it stops a rerun.
     (tmp_path / "sim-out" / "summary.json").unlink()
     code, _, err = run_cli(monkeypatch, capsys, "simulate", str(solo_plan))
-    one_line_error(code, err, "sim-out", "plan.json", "nothing replaced")
+    one_line_error(code, err, "sim-out", "notes.txt", "nothing replaced")
     assert (tmp_path / "sim-out" / "timeseries.csv").exists()
 
 
