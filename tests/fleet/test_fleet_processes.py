@@ -282,7 +282,11 @@ def test_mavlink_stream_decodes_into_positions_and_battery(
             elif m.get_type() == "BATTERY_STATUS":
                 # Sent at 1 Hz of wall time: no logged row to pair it with; within the log's.
                 assert low - 0.501 <= m.battery_remaining <= high + 0.501
-        assert matched > 20  # 5 a wall-clock second (the flight lasts ~20 s at 30x)
+        # 5 a wall-clock second: checked as a rate over the stream's own span of time_boot_ms
+        # (wall time), not as a count, which would depend on how fast the machine ran.
+        boot = [m.time_boot_ms for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"]
+        span_s = (max(boot) - min(boot)) / 1e3
+        assert matched >= 5 and matched >= 3.0 * span_s, (matched, span_s)
         print(f"{robot}: {matched} positions, {len(msgs)} MAVLink messages")
         heights = [m.relative_alt / 1e3 for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"]
         if altitude is not None:
