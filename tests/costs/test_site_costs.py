@@ -209,3 +209,16 @@ def test_every_leg_is_a_free_path_of_neighbours_costing_its_distance(make_tiny, 
                 total += math.sqrt(2) if dx and dy else 1.0
             assert total == pytest.approx(costs.cost[0, i, j], abs=1e-9)
             assert costs.path(1, i, j) == path  # the cost factor changes no path
+
+
+@pytest.mark.parametrize("connectivity", [4, 8])
+def test_move_counts_are_the_moves_of_the_path_both_ways(make_tiny, connectivity):
+    mission = _random_mission(make_tiny, 5, 30, 10, connectivity, 0.25)
+    costs = site_costs(mission)
+    for k in range(len(mission.robots)):
+        for i in range(len(mission.sites)):
+            for j in range(len(mission.sites)):
+                path = np.array(costs.path(k, i, j), dtype=np.int64).reshape(-1, 2)
+                steps = np.diff(path, axis=0)
+                want = np.bincount((steps[:, 0] + 1) * 3 + (steps[:, 1] + 1), minlength=9)
+                assert np.array_equal(costs.move_counts(k, i, j), want), (k, i, j)

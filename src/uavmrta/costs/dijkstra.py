@@ -46,6 +46,24 @@ class MapPaths:
     start: NDArray[np.int64]
     end: NDArray[np.int64]
 
+    def move_counts(self, origin: int, target: int) -> NDArray[np.int64]:
+        """Return how many of each of the 9 moves the leg origin -> target makes, indexed
+        ``(dx + 1) * 3 + (dy + 1)``, shape (9,) (all zero when unreachable or the same site):
+        what a leg's heading mix is, without building its cells."""
+        counts = np.zeros(9, dtype=np.int64)
+        if origin == target:
+            return counts
+        forward = self.start[origin, target] >= 0
+        a, b = (origin, target) if forward else (target, origin)
+        first = int(self.start[a, b])
+        if first < 0:
+            return counts
+        codes = self.moves[first : int(self.end[a, b])].astype(np.int64)
+        if not forward:
+            codes = 8 - codes  # each move reversed: (dx, dy) -> (-dx, -dy)
+        # A code is (dy + 1) * 3 + (dx + 1) (see `leg`); the count's index is x-major.
+        return np.bincount((codes % 3) * 3 + codes // 3, minlength=9)
+
     def leg(
         self, origin: int, target: int, nx: int, site_nodes: NDArray[np.int64]
     ) -> NDArray[np.int64]:

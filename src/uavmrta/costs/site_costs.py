@@ -41,6 +41,11 @@ class SiteCosts:
         nodes = self.paths[self.robot_map[robot]].leg(origin, target, self.nx, self.site_nodes)
         return list(zip((nodes % self.nx).tolist(), (nodes // self.nx).tolist(), strict=True))
 
+    def move_counts(self, robot: int, origin: int, target: int) -> NDArray[np.int64]:
+        """Return how many of each of the 9 moves (index ``(dx + 1) * 3 + (dy + 1)``) robot
+        ``robot``'s path ``origin`` -> ``target`` makes (`MapPaths.move_counts`)."""
+        return self.paths[self.robot_map[robot]].move_counts(origin, target)
+
 
 def site_costs(mission: Mission) -> SiteCosts:
     """Return c(i, i', k) for every pair of sites and every robot of a mission."""

@@ -72,10 +72,7 @@ def needed_airspeed_m_s(
 def leg_moves(site_costs: SiteCosts, robot: int, origin: int, target: int) -> FloatArray:
     """Return how many cells of each of the 9 moves robot ``robot``'s path ``origin`` ->
     ``target`` makes, shape (9,) (all zero when unreachable or the same cell)."""
-    cells = np.array(site_costs.path(robot, origin, target), dtype=np.int64).reshape(-1, 2)
-    steps = np.diff(cells, axis=0)
-    index = (steps[:, 0] + 1) * 3 + (steps[:, 1] + 1)
-    return np.bincount(index, minlength=9).astype(float)
+    return site_costs.move_counts(robot, origin, target).astype(float)
 
 
 def wind_leg_factors(
