@@ -84,11 +84,33 @@ def test_a_robot_id_that_slipped_through_cannot_write_outside(
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["deep", "out"]
 
 
-def test_holds_are_refused_as_not_yet_supported(monkeypatch, capsys, tmp_path):
+def test_holds_wait_outside_a_shared_site_for_the_scheduled_time(monkeypatch, capsys, tmp_path):
+    import json
+
+    from uavmrta.export.source import (
+        MAV_CMD_DO_SET_ROI_LOCATION,
+        MAV_CMD_NAV_LOITER_TIME,
+        stop_holds,
+    )
+    from uavmrta.planning.mission_plan import MissionPlan
+    from uavmrta.sim.params import SimulationParams
+
     args = ("export", "qgc", str(GOLDEN_PLAN), str(tmp_path / "q"), "--separation", "holds")
     code, _, err = run(monkeypatch, capsys, *args)
-    assert code == 2 and "not yet supported" in err and "Traceback" not in err
-    assert not (tmp_path / "q").exists()
+    assert code == 0, err
+    plan = MissionPlan.load(GOLDEN_PLAN)
+    holds = stop_holds(plan, SimulationParams())
+    assert any(w > 0 for waits in holds.values() for w in waits)  # the plan shares a site
+    for entry in plan.flying_robots:
+        doc = json.loads((tmp_path / "q" / f"{entry.id}.plan").read_text())
+        items = doc["mission"]["items"]
+        # Every UAV at its mission level: the holds, not the layers, keep them apart.
+        assert {i["Altitude"] for i in items if i.get("Altitude")} == {30.0}
+        loiters = [n for n, i in enumerate(items) if i["command"] == MAV_CMD_NAV_LOITER_TIME]
+        waits = [w for w in holds[entry.index] if w > 0]
+        assert [items[n]["params"][0] for n in loiters] == [round(w, 1) for w in waits]
+        for n in loiters:  # each hold comes right before the inspection it waits for
+            assert items[n + 1]["command"] == MAV_CMD_DO_SET_ROI_LOCATION
 
 
 @pytest.mark.parametrize("value", ["0", "-5", "nan", "inf", "5000"])

@@ -58,16 +58,13 @@ def _separation_options(command: Callable[..., Any]) -> Callable[..., Any]:
         type=click.Choice(["layers", "holds", "none"]),
         default="layers",
         show_default=True,
-        help="layers: each flying UAV its own flight level; none: every UAV at its mission "
-        "level; holds (timed holds at shared sites) is not yet supported.",
+        help="layers: each flying UAV its own flight level; holds: every UAV at its mission "
+        "level, waiting outside a site another holds for the seconds the calm-air schedule "
+        "gives; none: every UAV at its mission level, no waits.",
     )(command)
 
 
 def _options(separation: str, layer_spacing_m: float, geoid_separation_m: float) -> ExportOptions:
-    if separation == "holds":
-        raise click.UsageError(
-            "--separation holds is not yet supported: use layers (the default) or none"
-        )
     if not (math.isfinite(layer_spacing_m) and 0.0 < layer_spacing_m <= MAX_LAYER_SPACING_M):
         raise InputError(
             f"--layer-spacing must be above 0 and at most {MAX_LAYER_SPACING_M:g} m, "
@@ -88,7 +85,7 @@ def _load(plan_path: str, options: ExportOptions) -> ExportSource:
 
     source = load_export_source(
         plan_path,
-        separation="layers" if options.separation == "layers" else "none",
+        separation=options.separation,  # type: ignore[arg-type]
         layer_spacing_m=options.layer_spacing_m,
         geoid_separation_m=options.geoid_separation_m,
     )

@@ -6,7 +6,8 @@ take-off above the UAV's pad, its cruise speed, the waypoints of each leg, at ea
 inspects the camera pointed at the site, the inspection (a loiter of one turn around a circular
 site, the flown contour as waypoints around a site with a ``contour``) and the camera released,
 and return to launch. Each UAV flies its own altitude layer (`uavmrta.mission.layers`) unless
-separation is ``none``. Frames: the routes are ENU metres from the grid's south-west corner (the
+separation is ``none`` or ``holds`` (timed loiters outside a shared site, from the calm-air
+schedule). Frames: the routes are ENU metres from the grid's south-west corner (the
 mission's `GeoReference`); items carry WGS-84 latitude and longitude from
 `uavmrta.mission.geo.enu_to_geodetic` and heights relative to home (the pad).
 """
@@ -14,8 +15,8 @@ mission's `GeoReference`); items carry WGS-84 latitude and longitude from
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
@@ -31,11 +32,14 @@ from uavmrta.mission.layers import DEFAULT_LAYER_SPACING_M, layered_altitudes, w
 from uavmrta.mission.model import Mission
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.params import SimulationParams
+from uavmrta.sim.predict import predict_flight
 from uavmrta.sim.route import RobotRoute, robot_routes
+from uavmrta.sim.site_holds import hold_distance
 
 #: MAVLink commands (common.xml, MAV_CMD) and frames (MAV_FRAME) the exports use.
 MAV_CMD_NAV_WAYPOINT = 16
 MAV_CMD_NAV_LOITER_TURNS = 18
+MAV_CMD_NAV_LOITER_TIME = 19
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_TAKEOFF = 22
 MAV_CMD_DO_CHANGE_SPEED = 178
@@ -49,7 +53,7 @@ SPEED_TYPE_GROUND = 1.0
 #: Waypoints of one turn of a non-circular contour (every 10 degrees of bearing).
 CONTOUR_WAYPOINTS = 36
 
-Separation = Literal["layers", "none"]
+Separation = Literal["layers", "holds", "none"]
 """How the exports separate UAVs: ``layers`` (each its own flight level) or ``none``."""
 
 
@@ -84,7 +88,8 @@ class ExportSource:
     ``mission`` is the plan's mission with each flying robot's ``altitude`` set to its layer
     (unless ``separation`` is ``none``): the routes fly those levels.
     ``geoid_separation_m`` is N, the geoid's height above the ellipsoid at the origin: a height
-    above mean sea level is the ellipsoidal height less N.
+    above mean sea level is the ellipsoidal height less N. ``holds`` (``separation="holds"``):
+    per robot index, the seconds it holds outside each of its stops before flying in.
     """
 
     path: str
@@ -95,6 +100,7 @@ class ExportSource:
     params: SimulationParams
     separation: Separation = "layers"
     geoid_separation_m: float = 0.0
+    holds: Mapping[int, tuple[float, ...]] = field(default_factory=dict)
 
     def geodetic(
         self, east: Sequence[float] | np.ndarray, north: Sequence[float] | np.ndarray, up: float
@@ -139,10 +145,12 @@ def load_export_source(
 
     The plan must embed its mission and pass the checker against it, as for ``simulate``.
     With ``separation="layers"`` every flying robot flies its level of `layered_altitudes`
-    (``layer_spacing_m`` apart); with ``"none"`` its own (the mission's) level.
+    (``layer_spacing_m`` apart); with ``"none"`` its own (the mission's) level; with
+    ``"holds"`` its own level too, and before a site another UAV holds it waits outside, at the
+    simulator's hold distance, for the seconds the calm-air schedule gives (`stop_holds`).
     """
-    if separation not in ("layers", "none"):
-        raise ValueError(f"separation must be 'layers' or 'none', not {separation!r}")
+    if separation not in ("layers", "holds", "none"):
+        raise ValueError(f"separation must be 'layers', 'holds' or 'none', not {separation!r}")
     if not math.isfinite(geoid_separation_m):
         raise ValueError(f"geoid separation must be a finite number, not {geoid_separation_m}")
     source = str(path)
@@ -159,9 +167,29 @@ def load_export_source(
         raise PlanError(str(exc), location=source) from None
     georef = mission.georef
     origin = GeoOrigin(georef.latitude, georef.longitude, georef.altitude)
+    holds = stop_holds(plan, p) if separation == "holds" else {}
     return ExportSource(
-        source, plan, mission, origin, tuple(routes), p, separation, geoid_separation_m
+        source, plan, mission, origin, tuple(routes), p, separation, geoid_separation_m, holds
     )
+
+
+def stop_holds(plan: MissionPlan, params: SimulationParams) -> dict[int, tuple[float, ...]]:
+    """Return per flying robot index the seconds it waits before each of its stops in the
+    calm-air schedule (`uavmrta.sim.predict`: one UAV at a site at a time, first come first
+    served), 0 where the site is free when it arrives."""
+    prediction = predict_flight(plan, params)
+    holds = {}
+    for entry in plan.flying_robots:
+        phases = prediction.robot(entry.id).phases
+        waits, pending = [], 0.0
+        for phase in phases:
+            if phase.kind == "wait":
+                pending += phase.time_s
+            elif phase.kind == "inspect":
+                waits.append(pending)
+                pending = 0.0
+        holds[entry.index] = tuple(waits)
+    return holds
 
 
 def mission_items(source: ExportSource, route: RobotRoute) -> list[MissionItem]:
@@ -185,7 +213,8 @@ def mission_items(source: ExportSource, route: RobotRoute) -> list[MissionItem]:
         _positioned(MAV_CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, math.nan), pad_lat[0], pad_lon[0], h),
         _speed(robot.speed),
     ]
-    for leg in route.legs:
+    holds = source.holds.get(route.robot, ())
+    for n, leg in enumerate(route.legs):
         inner = leg.waypoints[1:-1]
         lat, lon, _ = source.geodetic(inner[:, 0], inner[:, 1], h)
         items += [
@@ -194,6 +223,8 @@ def mission_items(source: ExportSource, route: RobotRoute) -> list[MissionItem]:
         ]
         if leg.target != 0:
             arriving_from = leg.waypoints[-2] if len(leg.waypoints) >= 2 else leg.waypoints[-1]
+            if n < len(holds) and holds[n] > 0.0:
+                items.append(_hold(source, leg.target, arriving_from, h, holds[n]))
             items += _inspection(source, route, leg.target, arriving_from, h)
     items.append(
         MissionItem(
@@ -201,6 +232,25 @@ def mission_items(source: ExportSource, route: RobotRoute) -> list[MissionItem]:
         )
     )
     return items
+
+
+def _hold(
+    source: ExportSource, site: int, arriving_from: NDArray[np.float64], h: float, seconds: float
+) -> MissionItem:
+    """A timed loiter (NAV_LOITER_TIME) where the simulator's UAV waits for a busy site: on the
+    way in, at the site's hold distance from the contour's reference point (`hold_distance`)."""
+    mission = source.mission
+    spec = mission.sites[site]
+    contour, _ = inspection_contour(mission.grid, spec, source.params.contour_clearance_m)
+    ref = contour.reference_point(np.array(mission.grid.centre_m(spec.cell)))[:2]
+    away = np.asarray(arriving_from, dtype=float)[:2] - ref
+    norm = float(np.hypot(*away))
+    unit = away / norm if norm > 1e-9 else np.array([1.0, 0.0])
+    point = ref + unit * hold_distance(contour, source.params.safety_distance_m)
+    lat, lon, _ = source.geodetic([point[0]], [point[1]], h)
+    return _positioned(
+        MAV_CMD_NAV_LOITER_TIME, (round(seconds, 1), 0.0, 0.0, math.nan), lat[0], lon[0], h, site
+    )
 
 
 def _inspection(
