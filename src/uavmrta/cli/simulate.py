@@ -24,6 +24,20 @@ if TYPE_CHECKING:
 )
 @wind_option("the UAVs fly it with its Dryden turbulence (--turbulence).")
 @turbulence_option()
+@click.option(
+    "--events",
+    "events_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="YAML file of mission events (lose, add, drain, block) at mission times.",
+)
+@click.option(
+    "--replan",
+    type=click.Choice(["none", "central"]),
+    default="none",
+    show_default=True,
+    help="On each event: fly on as planned (none) or re-plan the remaining tasks (central).",
+)
 def simulate(
     plan_path: str,
     out_dir: str,
@@ -31,14 +45,18 @@ def simulate(
     seed: int,
     wind: Wind | None,
     turbulence: str | None,
+    events_path: str | None,
+    replan: str,
 ) -> None:
     """Fly PLAN (a mission plan file) in the batch simulator and write its logs to --out."""
     from uavmrta.files import PLAN_COPY
+    from uavmrta.mission.events import load_events
     from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.sim.flight_logs import FLIGHT_LOGS
     from uavmrta.sim.simulator import simulate as fly
 
     plan, mission = MissionPlan.load_flyable(plan_path, "flown")
+    events = load_events(events_path, mission) if events_path is not None else ()
     output_folder(out_dir, FLIGHT_LOGS.including(PLAN_COPY), overwrite)
     # The wind flown: the option's, else the one the plan was priced in, else the mission's.
     flown_wind = wind or plan.wind or mission.wind
@@ -49,7 +67,13 @@ def simulate(
             f"({source})"
         )
     with err.status("flying the plan..."):
-        result = fly(plan, seed=seed, wind=gusts(mission, flown_wind, turbulence))
+        result = fly(
+            plan,
+            seed=seed,
+            wind=gusts(mission, flown_wind, turbulence),
+            events=events,
+            replan="central" if replan == "central" else "none",
+        )
     # The plan beside its logs, before the summary that completes the folder, so that the
     # folder alone replays (`uavmrta supervise --replay`).
     written = {"plan": plan.save(Path(out_dir) / PLAN_COPY), **result.save(out_dir)}
@@ -66,6 +90,18 @@ def simulate(
             f"{flown.planned_cost:g}",
         )
     out.print(table)
+    for entry in result.summary.get("reallocations", []):
+        moves = ", ".join(
+            f"{m['task']} {m['from'] or '-'} -> {m['to'] or '-'}" for m in entry["tasks_moved"]
+        )
+        out.print(
+            escape(
+                f"t = {entry['t_s']:.1f} s, {entry['trigger']}: re-planned in "
+                f"{entry['replan_s']:.2f} s; moved {moves or 'nothing'}"
+            )
+        )
+    for entry in result.summary.get("undone", []):
+        out.print(escape(f"undone {entry['task']}: {entry['reason']}"))
     separation = result.min_separation_m
     out.print(
         f"tasks performed {result.tasks_performed}/{result.tasks_planned}; minimum separation "

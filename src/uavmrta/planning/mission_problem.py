@@ -125,12 +125,22 @@ def _budget(mission: Mission, k: int, flight: FlightCosts | None, objective: Obj
         energy.append(robot.airframe.usable_energy_wh)
     if not energy:
         return min(limits, default=np.inf)
-    costs = flight_costs(mission) if flight is None else flight
-    rate = 1.0 / float(costs.transit_energy_wh_per_unit[k])
-    if flight is not None:
-        service = flight.service_cost(objective)[k]
-        stop_energy = flight.stop_energy_wh[k]
-        priced = stop_energy > 0
-        if priced.any():
-            rate = min(rate, float((service[priced] / stop_energy[priced]).min()))
+    if flight is None:
+        rate = 1.0 / float(flight_costs(mission).transit_energy_wh_per_unit[k])
+    else:
+        rate = cost_per_wh(flight, objective, k)
     return min([*limits, min(energy) * rate])
+
+
+def cost_per_wh(flight: FlightCosts, objective: Objective, k: int) -> float:
+    """Return the least cost per Wh of any part of robot k's flight (transit at cruise, a
+    stop, the take-off and landing): an energy budget times it is a cost budget that keeps
+    every plan within it inside the energy (`_budget`; the in-flight re-plan,
+    `uavmrta.planning.remaining`)."""
+    rate = 1.0 / float(flight.transit_energy_wh_per_unit[k])
+    service = flight.service_cost(objective)[k]
+    stop_energy = flight.stop_energy_wh[k]
+    priced = stop_energy > 0
+    if priced.any():
+        rate = min(rate, float((service[priced] / stop_energy[priced]).min()))
+    return rate

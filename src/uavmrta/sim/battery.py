@@ -93,6 +93,13 @@ class Battery:
         """Return which packs are empty, (N,)."""
         return np.asarray(self.remaining_wh <= 0.0)
 
+    def drain(self, i: int, percent: float) -> None:
+        """Take ``percent`` % of pack i's capacity away at once (a cell failing, a reading
+        that was wrong: a mission ``drain`` event), floored at empty. Energy drawn so far is
+        unchanged: the loss is of charge, not work the motors did."""
+        lost = self.capacity_wh[i] * percent / 100.0
+        self._initial_wh[i] = max(self._initial_wh[i] - lost, float(self.energy_used_wh[i]))
+
     def update(self, power_w: ArrayLike, dt: float) -> FloatArray:
         """Draw ``power_w`` (W, (N,)) for ``dt`` s; return the energy of this step, J, (N,).
 

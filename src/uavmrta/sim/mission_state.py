@@ -42,15 +42,16 @@ FloatArray = NDArray[np.float64]
 class ExitStatus(enum.Enum):
     """How a UAV's run ended; the value is the word the logs and summaries carry (``.value``).
 
-    The batch simulator ends each UAV with one of the first three; a fleet adds the last two
-    (`uavmrta.fleet`), for a UAV process stopped from outside or one that died.
+    The batch simulator ends each UAV with one of the first three, or "lost" on a mission
+    ``lose`` event (`uavmrta.sim.reallocation`); a fleet adds the last two (`uavmrta.fleet`),
+    for a UAV process stopped from outside or one that died.
     """
 
     MISSION_COMPLETE = "mission complete"  # landed on its pad after its last stop
     BATTERY_DEPLETED = "battery depleted"  # the pack's energy ran out: motors off where it was
     TIMEOUT = "timeout"  # still flying at the time limit
     INTERRUPTED = "interrupted"  # its fleet process was told to stop (Ctrl-C, parent gone)
-    LOST = "lost"  # its fleet process died without writing its logs
+    LOST = "lost"  # its fleet process died without writing its logs; a ``lose`` event
 
 
 class Phase(enum.IntEnum):
@@ -292,6 +293,45 @@ class MissionState:
         """End UAV i's run at ``t`` s with ``status`` (the time limit's "timeout", or
         "interrupted"), in whatever phase it is."""
         self.status[i], self.end_t[i] = status, t
+
+    def resume_leg(self, i: int) -> int | None:
+        """Return the index of UAV i's first leg a re-plan may replace, None when it may not
+        be re-tasked (landing or done).
+
+        Climbing: from its first leg. In transit: the leg it flies (it turns from where it is).
+        Approaching or inspecting: the leg after this stop, whose tasks are not taken away.
+        """
+        phase = int(self.phase[i])
+        if phase == Phase.TAKEOFF:
+            return 0
+        if phase == Phase.TRANSIT:
+            return self.leg[i]
+        if phase in _AT_SITE:
+            return self.leg[i] + 1
+        return None
+
+    def replace_route(
+        self, i: int, route: RobotRoute, position: FloatArray, t: float, energy_wh: float
+    ) -> None:
+        """Fly ``route`` from now on: UAV i's re-planned route (`sim.route.rerouted`), which
+        keeps the legs before `resume_leg`. In transit it ends a wait (the record is kept) and
+        turns onto the new leg from ``position`` (ENU m) at time ``t`` s, energy used
+        ``energy_wh`` Wh; climbing or at a site it flies on as it was until that leg."""
+        if self.phase[i] == Phase.TRANSIT and self.holding[i]:
+            self.release(i, t, energy_wh)
+        self.routes[i] = route
+        if self.phase[i] == Phase.TRANSIT:
+            self._start_leg(i, position)
+        self._refresh(i)
+
+    def add_contours(self, contours: dict[int, FourierContour]) -> None:
+        """Add the contours of sites a re-plan sends UAVs to, widening the kernels' rows."""
+        self.contours.update(contours)
+        width = max(c.coefficients.size for c in self.contours.values())
+        if width > self.coefficients.shape[1]:
+            wider = np.zeros((self.n, width), dtype=complex)
+            wider[:, : self.coefficients.shape[1]] = self.coefficients
+            self.coefficients = wider
 
     def _advance(
         self, i: int, position: FloatArray, landed: bool, t: float, energy_wh: float, crowded: bool

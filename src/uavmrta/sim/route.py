@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uavmrta.costs.clearance import segment_clearance_ok
-from uavmrta.mission.model import Grid, Mission
+from uavmrta.mission.model import Cell, Grid, Mission
 from uavmrta.planning.mission_plan import MissionPlan
 
 FloatArray = NDArray[np.float64]
@@ -195,3 +195,38 @@ def robot_routes(
             )
         )
     return routes
+
+
+def rerouted(
+    route: RobotRoute,
+    keep: int,
+    legs: Sequence[tuple[int, float, Sequence[Cell]]],
+    stops: Sequence[tuple[int, tuple[int, ...], tuple[str, ...]]],
+    *,
+    grid: Grid,
+    start_xy: ArrayLike,
+    origin: int,
+    clearance_m: float,
+) -> RobotRoute:
+    """Return ``route`` with its legs and stops from index ``keep`` on replaced by a re-plan's.
+
+    The legs before ``keep`` (flown, or the one to the site being inspected) and their stops
+    stay, so the records and the leg index of a UAV in flight keep their meaning. ``legs`` gives
+    per new leg its target site index, its cost and its Dijkstra cells; the first starts at
+    ``start_xy`` (ENU m: where the UAV is, its pad, or the centre of the site it inspects) from
+    site ``origin``, the last ends on the route's pad. ``grid`` is the map the cells avoid (with
+    any cells blocked since the plan), which the shortcuts keep ``clearance_m`` from.
+    """
+    new_legs = []
+    previous = origin
+    for n, (target, cost, cells) in enumerate(legs):
+        pts = cell_centres(grid, cells)
+        if n == 0:
+            pts = np.vstack([np.asarray(start_xy, dtype=float)[None, :2], pts])
+        if n == len(legs) - 1:
+            pts = np.vstack([pts, route.pad[None, :]])
+        new_legs.append(RouteLeg(previous, target, cost, shortcut_path(grid, pts, clearance_m)))
+        previous = target
+    return replace(
+        route, legs=route.legs[:keep] + tuple(new_legs), stops=route.stops[:keep] + tuple(stops)
+    )

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,6 +33,7 @@ from uavmrta.costs.clearance import inspection_contour
 from uavmrta.costs.contour import FourierContour
 from uavmrta.costs.power import RotaryWingPower
 from uavmrta.mission.airframe import STANDARD_GRAVITY_M_S2
+from uavmrta.mission.events import MissionEvent
 from uavmrta.mission.geo import GeoOrigin
 from uavmrta.mission.model import Mission
 from uavmrta.planning.mission_plan import MissionPlan
@@ -53,6 +54,7 @@ from uavmrta.sim.flight_logs import (
 )
 from uavmrta.sim.mission_state import ExitStatus, MissionState, Phase
 from uavmrta.sim.params import SimulationParams
+from uavmrta.sim.reallocation import EventRunner, Replan
 from uavmrta.sim.route import (
     DEFAULT_CLEARANCE_FRACTION,
     RobotRoute,
@@ -193,22 +195,8 @@ class FlightCore:
             if p.clearance_m is not None
             else DEFAULT_CLEARANCE_FRACTION * grid.cell_size
         )
-        contours: dict[int, FourierContour] = {}
         self.contour_scale: dict[str, float] = {}
-        for r in routes:
-            for site_index, _, _ in r.stops:
-                if site_index not in contours:
-                    site = mission.sites[site_index]
-                    contours[site_index], scale = inspection_contour(
-                        grid, site, p.contour_clearance_m
-                    )
-                    if scale < 1.0:
-                        self.contour_scale[site.id] = scale
-                        logger.info(
-                            "site %s: contour shrunk to %.0f %% to clear obstacles",
-                            site.id,
-                            100 * scale,
-                        )
+        contours = self.new_contours([s[0] for r in routes for s in r.stops], {})
         self._clear = clear
         self.state = MissionState(mission, routes, p, self.origin, contours, clear)
         self._blocked = np.ascontiguousarray(grid.blocked, dtype=bool)
@@ -400,6 +388,30 @@ class FlightCore:
         }
         return FlightResult(timeseries, ms.legs, events, summary, routes)
 
+    @property
+    def clearance_m(self) -> float:
+        """Return the clearance of the routes' shortcuts from blocked cells, m."""
+        return self._clear
+
+    def new_contours(
+        self, sites: Iterable[int], known: Mapping[int, FourierContour]
+    ) -> dict[int, FourierContour]:
+        """Return the flown contour of each of ``sites`` not in ``known``, by site index (a
+        contour shrunk to clear obstacles is logged and kept in ``contour_scale``)."""
+        mission, clearance = self.mission, self.params.contour_clearance_m
+        contours: dict[int, FourierContour] = {}
+        for site_index in dict.fromkeys(sites):
+            if site_index in known:
+                continue
+            site = mission.sites[site_index]
+            contours[site_index], scale = inspection_contour(mission.grid, site, clearance)
+            if scale < 1.0:
+                self.contour_scale[site.id] = scale
+                logger.info(
+                    "site %s: contour shrunk to %.0f %% to clear obstacles", site.id, 100 * scale
+                )
+        return contours
+
     def _crowded(
         self, position: FloatArray, active: NDArray[np.bool_], neighbours: Neighbours | None
     ) -> NDArray[np.bool_]:
@@ -453,6 +465,8 @@ def simulate(
     wind: GustParams | tuple[float, float] | None = None,
     max_time_s: float | None = None,
     params: SimulationParams | None = None,
+    events: Sequence[MissionEvent] = (),
+    replan: Replan = "none",
 ) -> FlightResult:
     """Return the flight of every UAV of a plan, flown together at a fixed step.
 
@@ -465,6 +479,10 @@ def simulate(
         max_time_s: simulated time after which UAVs still flying end with "timeout", s; None
             for three times the longest route's estimated duration plus two minutes.
         params: the simulator's tunables.
+        events: mission events applied at their time (`uavmrta.mission.events`); the summary
+            then lists them, the re-allocations and the tasks left undone with their reasons.
+        replan: what an event triggers: "none" (fly on open-loop) or "central" (one re-plan
+            of the remaining problem, `uavmrta.sim.reallocation`).
     """
     if dt <= 0.0:
         raise ValueError(f"dt must be > 0 s, got {dt}")
@@ -475,10 +493,16 @@ def simulate(
     if max_time_s is None:
         max_time_s = default_max_time_s(routes, mission, p)
     core = FlightCore(mission, routes, rng=np.random.default_rng(seed), dt=dt, wind=wind, params=p)
+    runner = EventRunner(core, plan, events, replan, seed) if events else None
     while not core.all_done and core.t_s < max_time_s - 1e-9:
+        if runner is not None:
+            runner.apply_due()
         core.step()
     core.finish()
-    return core.result(plan, seed)
+    result = core.result(plan, seed)
+    if runner is not None:
+        runner.complete(result.summary)
+    return result
 
 
 def plan_routes(

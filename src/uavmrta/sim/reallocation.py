@@ -1,0 +1,265 @@
+"""Mission events in the batch simulator, and the central re-allocation each one triggers.
+
+`EventRunner` applies the events of an events file (`uavmrta.mission.events`) at their mission
+time, between two steps of the `FlightCore`:
+
+- ``lose``: the UAV goes silent and is gone: its motors stop where it is (it falls) and its run
+  ends "lost"; its tasks not yet done are pending.
+- ``drain``: its battery loses that share of its capacity at once (`Battery.drain`).
+- ``add``: a new pending task, with a key after the mission's task indices.
+- ``block``: new no-fly cells, for every UAV. A re-plan's cell paths avoid them; a UAV crossing
+  one at that moment, or on a leg not re-planned (``--replan none``), flies on as it was.
+
+With ``--replan none`` nothing else happens (today's open loop). With ``central`` each event is
+followed by one re-plan of the remaining problem (`uavmrta.planning.remaining`): every UAV still
+able to take tasks (climbing, in transit, or at a site, whose tasks it keeps) from where it is,
+with what is left of its budget and battery; the pending tasks are all those not done and not
+being inspected. Each survivor then flies its new route (`MissionState.replace_route`). A
+re-allocation and the tasks left undone, each with its reason, go in the flight summary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+
+from uavmrta.mission.events import MissionEvent
+from uavmrta.mission.model import Cell, Grid
+from uavmrta.planning.remaining import PendingTask, Survivor, replan_remaining
+from uavmrta.sim.mission_state import ExitStatus, Phase
+from uavmrta.sim.route import rerouted
+
+if TYPE_CHECKING:
+    from uavmrta.planning.mission_plan import MissionPlan
+    from uavmrta.sim.simulator import FlightCore
+
+logger = logging.getLogger(__name__)
+
+Replan = Literal["none", "central"]
+REPLAN_MODES: tuple[Replan, ...] = ("none", "central")
+
+
+class EventRunner:
+    """The events of one simulated flight and the re-allocations they led to."""
+
+    def __init__(
+        self,
+        core: FlightCore,
+        plan: MissionPlan,
+        events: Sequence[MissionEvent],
+        replan: Replan,
+        seed: int,
+    ) -> None:
+        if replan not in REPLAN_MODES:
+            raise ValueError(f"unknown re-plan mode {replan!r}; modes: {', '.join(REPLAN_MODES)}")
+        mission = core.mission
+        self.core, self.mission, self.replan, self.seed = core, mission, replan, seed
+        self.objective = plan.objective or mission.objective
+        self.events = sorted(events, key=lambda e: e.at_s)
+        self._next = 0
+        #: every task by key: site index and measurement id (mission tasks, then added ones)
+        self.tasks: dict[int, tuple[int, str]] = {
+            t: (task.site, task.measurement) for t, task in enumerate(mission.tasks)
+        }
+        #: the core's UAV index that has each task in its route (None: nobody)
+        self.owner: dict[int, int | None] = dict.fromkeys(self.tasks)
+        for i, route in enumerate(core.routes):
+            for _, tasks, _ in route.stops:
+                for t in tasks:
+                    self.owner[t] = i
+        self.reasons: dict[int, str] = {}
+        self.blocked: list[Cell] = []
+        self.grid: Grid = mission.grid
+        self.applied: list[dict[str, Any]] = []
+        self.reallocations: list[dict[str, Any]] = []
+
+    def apply_due(self) -> None:
+        """Apply every event whose time has come (at or before the core's time)."""
+        t = self.core.t_s
+        while self._next < len(self.events) and self.events[self._next].at_s <= t + 1e-9:
+            event = self.events[self._next]
+            self._next += 1
+            self._apply(event, t)
+
+    def complete(self, summary: dict[str, Any]) -> None:
+        """Add the events, the re-allocations and the tasks left undone, each with its reason,
+        to a flight summary (its ``tasks_planned`` then counts the added tasks too)."""
+        done = {e.task for e in self.core.state.events}
+        summary["tasks_planned"] = len(self.tasks)
+        summary["replan"] = self.replan
+        summary["events"] = self.applied
+        summary["reallocations"] = self.reallocations
+        summary["undone"] = [
+            {"task": self.task_name(key), "reason": self._why_undone(key)}
+            for key in self.tasks
+            if key not in done
+        ]
+
+    def task_name(self, key: int) -> str:
+        """Return a task as the user knows it: ``(a3, m2)``."""
+        site, measurement = self.tasks[key]
+        return f"({self.mission.sites[site].id}, {measurement})"
+
+    def _uav(self, robot: int | None) -> int | None:
+        # The core's index of the UAV of robot ``robot`` (None: it does not fly).
+        for i, route in enumerate(self.core.routes):
+            if route.robot == robot:
+                return i
+        return None
+
+    def _apply(self, event: MissionEvent, t: float) -> None:
+        core, ms = self.core, self.core.state
+        i = self._uav(event.robot)
+        what = event.describe(self.mission)
+        self.applied.append({"t_s": round(t, 2), "item": event.item, "event": what})
+        logger.info("t = %.1f s: %s (%s)", t, what, event.item)
+        if event.kind == "lose" and i is not None and ms.status[i] is None:
+            ms.end(i, ExitStatus.LOST, t)
+        elif event.kind == "drain" and i is not None:
+            core.battery.drain(i, event.percent)
+        elif event.kind == "add" and event.site is not None and event.measurement is not None:
+            key = max(self.tasks) + 1 if self.tasks else 0
+            self.tasks[key] = (event.site, event.measurement)
+            self.owner[key] = None
+            self.reasons[key] = f"added at t = {t:.1f} s and not allocated (--replan none)"
+        elif event.kind == "block":
+            self.blocked.extend(event.cells)
+            mask = self.grid.blocked.copy()
+            for x, y in event.cells:
+                mask[y, x] = True
+            self.grid = dataclasses.replace(self.grid, blocked=mask)
+        if self.replan == "central":
+            self._reallocate(what, t)
+
+    def _reallocate(self, trigger: str, t: float) -> None:
+        """Re-plan the remaining problem once and fly the survivors' new routes."""
+        core, ms, mission = self.core, self.core.state, self.mission
+        done = {e.task for e in ms.events}
+        position = core.dynamics.measured_position
+        keeps: dict[int, int] = {}
+        starts: dict[int, tuple[np.ndarray, int]] = {}
+        survivors: list[Survivor] = []
+        committed: set[int] = set()
+        for i, route in enumerate(core.routes):
+            keep = ms.resume_leg(i) if ms.status[i] is None else None
+            if keep is None:
+                continue
+            committed.update(t for _, tasks, _ in route.stops[:keep] for t in tasks)
+            cell, start_xy, origin = self._start_of(i, position[i])
+            keeps[i], starts[i] = keep, (start_xy, origin)
+            survivors.append(
+                Survivor(route.robot, cell, self._budget_left(i), self._energy_left_wh(i))
+            )
+        pending = [
+            PendingTask(key, site, q)
+            for key, (site, q) in self.tasks.items()
+            if key not in done and key not in committed
+        ]
+        replan = replan_remaining(
+            mission,
+            survivors,
+            pending,
+            objective=self.objective,
+            blocked=self.blocked,
+            seed=self.seed + len(self.reallocations),
+        )
+        energy = core.battery.energy_used_wh
+        new_owner: dict[int, int | None] = {task.key: None for task in pending}
+        for i, keep in keeps.items():
+            new = replan.routes[core.routes[i].robot]
+            for _, tasks, _ in new.stops:
+                for key in tasks:
+                    new_owner[key] = i
+            ms.add_contours(core.new_contours([s[0] for s in new.stops], ms.contours))
+            start_xy, origin = starts[i]
+            route = rerouted(
+                core.routes[i], keep, new.legs, new.stops, grid=self.grid, start_xy=start_xy,
+                origin=origin, clearance_m=core.clearance_m,
+            )  # fmt: skip
+            ms.replace_route(i, route, position[i], t, float(energy[i]))
+        moved = []
+        for key, owner in new_owner.items():
+            if owner != self.owner.get(key):
+                moved.append(
+                    {"task": self.task_name(key), "from": self._robot_id(self.owner.get(key)),
+                     "to": self._robot_id(owner)}
+                )  # fmt: skip
+            self.owner[key] = owner
+            if owner is not None:
+                self.reasons.pop(key, None)
+        for key, reason in replan.undone.items():
+            self.reasons[key] = f"no UAV left flying can do it after '{trigger}': {reason}"
+        self.reallocations.append(
+            {
+                "t_s": round(t, 2),
+                "trigger": trigger,
+                "tasks_moved": moved,
+                "undone": [self.task_name(key) for key in replan.undone],
+                "replan_s": round(replan.seconds, 3),
+            }
+        )
+        logger.info(
+            "t = %.1f s: re-plan after %s: %d task(s) moved, %d undone, %.2f s",
+            t, trigger, len(moved), len(replan.undone), replan.seconds,
+        )  # fmt: skip
+
+    def _start_of(self, i: int, position: np.ndarray) -> tuple[Cell, np.ndarray, int]:
+        # Where UAV i's new route starts: its cell, the point its first leg starts from (ENU
+        # m) and the site index that leg counts as its origin.
+        ms, route, grid = self.core.state, self.core.routes[i], self.mission.grid
+        phase = int(ms.phase[i])
+        if phase == Phase.TAKEOFF:
+            return _cell_at(grid, route.pad), route.pad, 0
+        if phase == Phase.TRANSIT:
+            return _cell_at(grid, position[:2]), position[:2].copy(), route.legs[ms.leg[i]].origin
+        site = route.stops[ms.leg[i]][0]
+        cell = self.mission.sites[site].cell
+        return cell, np.array(grid.centre_m(cell)), site
+
+    def _budget_left(self, i: int) -> float:
+        # What is left of UAV i's cost budget: its budget less the planned cost of the legs
+        # flown, the one under way counted whole (conservative). inf: no cost budget.
+        ms, route = self.core.state, self.core.routes[i]
+        budget = self.mission.robots[route.robot].budget
+        if budget is None:
+            return math.inf
+        flown = 0 if ms.phase[i] == Phase.TAKEOFF else ms.leg[i] + 1
+        return float(budget) - sum(leg.planned_cost for leg in route.legs[:flown])
+
+    def _energy_left_wh(self, i: int) -> float:
+        # The energy UAV i may still use: its pack's charge above the landing reserve, and
+        # what is left of an energy budget.
+        battery, robot = self.core.battery, self.mission.robots[self.core.routes[i].robot]
+        reserve = robot.airframe.battery_reserve_fraction * float(battery.capacity_wh[i])
+        left = float(battery.remaining_wh[i]) - reserve
+        if robot.energy_budget_wh is not None:
+            left = min(left, robot.energy_budget_wh - float(battery.energy_used_wh[i]))
+        return left
+
+    def _robot_id(self, i: int | None) -> str | None:
+        return None if i is None else self.core.routes[i].robot_id
+
+    def _why_undone(self, key: int) -> str:
+        # Why a task was not performed, in words.
+        if key in self.reasons:
+            return self.reasons[key]
+        i = self.owner.get(key)
+        if i is None:
+            return "allocated to no UAV"
+        ms, robot = self.core.state, self.core.routes[i].robot_id
+        status = ms.status[i]
+        if status == ExitStatus.LOST:
+            return f"{robot} was lost at t = {ms.end_t[i]:.1f} s"
+        return f"{robot}: {status.value if status is not None else 'still flying'}"
+
+
+def _cell_at(grid: Grid, xy: np.ndarray) -> Cell:
+    # The grid cell of a point (ENU m), clipped to the grid.
+    x = int(np.clip(math.floor(float(xy[0]) / grid.cell_size), 0, grid.nx - 1))
+    y = int(np.clip(math.floor(float(xy[1]) / grid.cell_size), 0, grid.ny - 1))
+    return (x, y)
