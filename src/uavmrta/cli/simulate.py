@@ -92,7 +92,7 @@ def simulate(
     out.print(table)
     for entry in result.summary.get("reallocations", []):
         moves = ", ".join(
-            f"{m['task']} {m['from'] or '-'} -> {m['to'] or '-'}" for m in entry["tasks_moved"]
+            f"{m['task']} {m['from'] or 'new'} -> {m['to'] or 'none'}" for m in entry["tasks_moved"]
         )
         out.print(
             escape(
