@@ -329,3 +329,20 @@ def prepare_output_folder(path: str | Path, layout: OutputFolder, *, overwrite: 
                     f"cannot remove: {exc.strerror or exc}", location=str(sub)
                 ) from None
     return True
+
+
+CAMPAIGN_OUTPUT = OutputFolder(
+    "campaign results",
+    (
+        "runs.parquet",
+        "summary.json",
+        "report.html",
+        "figures/",
+        "figures/*.png",
+        "figures/*.svg",
+    ),
+    summary="summary.json",
+    summary_format="uavmrta.campaign-summary",
+)
+"""What ``uavmrta campaign`` writes (`uavmrta.report.campaign`): ``runs.parquet`` as runs end,
+the figures and the report, and ``summary.json`` last."""

@@ -21,6 +21,7 @@ from rich.markup import escape
 # import plan``) would rebind ``uavmrta.cli.plan`` to the command and hide the module.
 from uavmrta.cli import (
     calibrate,
+    campaign,
     check,
     export,
     fleet,
@@ -52,6 +53,7 @@ for command in (
     export.export,
     supervise.supervise,
     fleet.fleet,
+    campaign.campaign,
 ):
     cli.add_command(command)
 
