@@ -141,7 +141,8 @@ def _load_plans(paths: Sequence[str]) -> tuple[list[PlanJob], list[Any]]:
     from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.report.campaign import PlanJob, plan_digest
 
-    jobs, plans, seen = [], [], {}
+    jobs, plans = [], []
+    seen: dict[str, str] = {}
     for path in paths:
         try:
             text = Path(path).read_text(encoding="utf-8")

@@ -305,12 +305,17 @@ def read_runs(path: Path) -> list[RunRow]:
 # --- summary.json --------------------------------------------------------------------------
 
 
+def _names(levels: Sequence[float]) -> list[str]:
+    return [f"p{round(100 * q):02d}" for q in levels]
+
+
 def _quantiles(values: Sequence[float], levels: Sequence[float]) -> dict[str, float | None]:
     if not values:
-        return {f"p{round(100 * q):02d}": None for q in levels} | {"min": None, "max": None}
+        empty: dict[str, float | None] = dict.fromkeys((*_names(levels), "min", "max"))
+        return empty
     array = np.asarray(values, dtype=float)
     out: dict[str, float | None] = {
-        f"p{round(100 * q):02d}": float(np.quantile(array, q)) for q in levels
+        name: float(np.quantile(array, q)) for name, q in zip(_names(levels), levels, strict=True)
     }
     return out | {"min": float(array.min()), "max": float(array.max())}
 
