@@ -23,8 +23,8 @@ from matplotlib.figure import Figure
 
 from uavmrta.files import write_text_atomic
 from uavmrta.report.campaign import RunRow
-from uavmrta.report.figures import MAX_WIDTH_IN, MIN_FONT_PT, ROBOT_PALETTE, _panels, save
-from uavmrta.report.html import _STYLE, _image, _table
+from uavmrta.report.figures import MAX_WIDTH_IN, MIN_FONT_PT, ROBOT_PALETTE, panels, save
+from uavmrta.report.html import PAGE_STYLE, html_table, image_tag
 
 Group = tuple[str, Sequence[RunRow], dict[str, float]]
 """One plan of a campaign: its label, its rows, its robots' reserves (% of battery)."""
@@ -87,7 +87,7 @@ def success_figure(groups: Sequence[Group], wind_m_s: tuple[float, float]) -> Fi
 
 def battery_figure(groups: Sequence[Group]) -> Figure:
     """Return, per plan, each robot's battery left at landing as a box plot, reserve dashed."""
-    figure, axes = _panels(len(groups), (6.0, 4.0))
+    figure, axes = panels(len(groups), (6.0, 4.0))
     for ax, (label, rows, reserve) in zip(axes, groups, strict=True):
         robots = list(reserve) or sorted({robot for r in rows for robot in r.robots})
         values: dict[str, list[float]] = {robot: [] for robot in robots}
@@ -175,7 +175,7 @@ def _plans_table(summary: dict[str, Any]) -> str:
                 worst,
             ]
         )
-    return _table(
+    return html_table(
         [
             "plan",
             "runs",
@@ -196,7 +196,7 @@ def write_campaign_report(path: Path, summary: dict[str, Any], figures: dict[str
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         "<title>uavmrta campaign report</title>",
-        f"<style>{_STYLE}</style></head><body>",
+        f"<style>{PAGE_STYLE}</style></head><body>",
         "<h1>Campaign: how often does each plan perform every task?</h1>",
         f"<p class='note'>{summary['run_count']} runs ({summary['runs_per_plan']} per plan), "
         f"seed {summary['seed']}; mean wind uniform in {low:g}-{high:g} m/s from a uniform "
@@ -208,15 +208,15 @@ def write_campaign_report(path: Path, summary: dict[str, Any], figures: dict[str
         "<h2>Success rate against wind</h2>",
         "<p class='note'>Runs binned by mean wind speed; the number above each point is the "
         "runs in its bin: a rate over few runs is rough.</p>",
-        _image(figures["success_vs_wind"], "success rate against wind speed"),
+        image_tag(figures["success_vs_wind"], "success rate against wind speed"),
         "<h2>Battery left at landing</h2>",
         "<p class='note'>Per robot: the box holds the middle half of the runs, the whiskers "
         "end at the 1st and 99th percentiles (the lower one is the worst 1 %), points beyond "
         "are single runs. The dashed line is the robot's landing reserve: a box reaching below "
         "it means the plan lands under reserve in those winds.</p>",
-        _image(figures["battery_at_landing"], "battery left at landing per robot"),
+        image_tag(figures["battery_at_landing"], "battery left at landing per robot"),
         "<h2>Makespan</h2>",
-        _image(figures["makespan"], "makespan distribution"),
+        image_tag(figures["makespan"], "makespan distribution"),
         "<h2>Files</h2><p class='note'><code>runs.parquet</code> holds one row per run (its "
         "scenario, outcome and per-robot numbers); <code>summary.json</code> every number "
         "above; each run flies again alone with <code>uavmrta simulate PLAN --seed "

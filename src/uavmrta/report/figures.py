@@ -101,7 +101,7 @@ def _figure(
     return figure, figure.subplots(rows, columns, squeeze=False, **options)
 
 
-def _panels(count: int, panel: tuple[float, float], **options: Any) -> tuple[Figure, list[Any]]:
+def panels(count: int, panel: tuple[float, float], **options: Any) -> tuple[Figure, list[Any]]:
     """Return a figure with ``count`` panels of size ``panel`` on rows of `MAX_COLUMNS` at most,
     the unused cells of the last row hidden."""
     columns = max(1, min(count, MAX_COLUMNS))
@@ -251,7 +251,7 @@ def battery_figure(
     """Return the battery over time for each robot: the percentage the flight controller
     reports from the pack voltage (samples and a 5 s moving average, as the paper's Figure 3)
     and the true state of charge, until the robot lands."""
-    figure, axes = _panels(len(robots), (5.5, 3.8), sharey=True)
+    figure, axes = panels(len(robots), (5.5, 3.8), sharey=True)
     for ax, robot in zip(axes, robots, strict=True):
         series = logs.timeseries[robot]
         flying = series["t_s"] <= float(logs.summary["robots"][robot]["flight_time_s"])
@@ -299,7 +299,7 @@ def cumulative_figure(
     """
     label = _label(quantity, "transit")
     what = "energy (Wh)" if quantity == "energy_wh" else "flight time (s)"
-    figure, axes = _panels(len(series), (5.5, 4.2))
+    figure, axes = panels(len(series), (5.5, 4.2))
     for ax, (robot, s) in zip(axes, series.items(), strict=True):
         steps = np.arange(len(s.sites))
         ax.plot(steps, getattr(s, quantity), "o-", color=colours[robot], label=label)

@@ -14,7 +14,7 @@ PAGE_IMAGE_WIDTH_PX = 1200
 """The widest a figure is shown on the page (CSS px): the body's maximum width. A wider PNG is
 scaled down to it, so the figures' font sizes are chosen for this width (figures.py)."""
 
-_STYLE = f"""
+PAGE_STYLE = f"""
 body {{ font-family: system-ui, sans-serif; max-width: {PAGE_IMAGE_WIDTH_PX}px; margin: 2em auto; color: #222; }}
 h1 {{ font-size: 1.6em; }} h2 {{ margin-top: 1.8em; border-bottom: 1px solid #ccc; }}
 table {{ border-collapse: collapse; margin: 0.6em 0; font-size: 0.92em; }}
@@ -31,12 +31,12 @@ def metres(value: float | None) -> str:
     return "- (one UAV at a time)" if value is None else f"{value:.1f} m"
 
 
-def _image(path: Path, alt: str) -> str:
+def image_tag(path: Path, alt: str) -> str:
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
 
 
-def _table(header: list[str], rows: list[list[Any]]) -> str:
+def html_table(header: list[str], rows: list[list[Any]]) -> str:
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
     body = "".join(
         "<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>" for row in rows
@@ -131,7 +131,7 @@ def _experiment(numbers: dict[str, Any], quantity: str) -> str:
         f"<p>{quantity.capitalize()} against cost, all robots: {pooled}. Fitted rate "
         f"{rate:.4g} {unit} per cost unit (transit); the predicted column is planned cost × this "
         f"rate.{bottleneck}</p>"
-        + _table(
+        + html_table(
             [
                 "robot",
                 "sequence",
@@ -160,25 +160,25 @@ def write_report(path: Path, summary: dict[str, Any], figures: dict[str, Path]) 
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>uavmrta report: {html.escape(summary['mission'])}</title>",
-        f"<style>{_STYLE}</style></head><body>",
+        f"<style>{PAGE_STYLE}</style></head><body>",
         f"<h1>Mission {html.escape(summary['mission'])}: does the planned cost predict the flight?</h1>",
         f"<p class='note'>Seed {summary['seed']}; solver {html.escape(summary['solver'])}; "
         f"simulated at {summary['dt_s']:g} s steps. Made by uavmrta {html.escape(summary['version'])}.</p>",
         f"<ul>{verdicts}</ul>",
         "<h2>Plans</h2>",
-        _image(figures["map"], "map with both plans"),
+        image_tag(figures["map"], "map with both plans"),
         "<h2>MinSum (patrol): energy against cost</h2>",
         _experiment(minsum, "energy"),
-        _image(figures["planned_flown_minsum"], "predicted and flown energy per robot, MinSum"),
-        _image(figures["battery_minsum"], "battery over time, MinSum"),
-        _image(figures["cumulative_energy_minsum"], "cumulative energy and cost, MinSum"),
-        _image(figures["correlation_energy_minsum"], "energy against cost, MinSum"),
+        image_tag(figures["planned_flown_minsum"], "predicted and flown energy per robot, MinSum"),
+        image_tag(figures["battery_minsum"], "battery over time, MinSum"),
+        image_tag(figures["cumulative_energy_minsum"], "cumulative energy and cost, MinSum"),
+        image_tag(figures["correlation_energy_minsum"], "energy against cost, MinSum"),
         "<h2>MinMax (emergency): flight time against cost</h2>",
         _experiment(minmax, "time"),
-        _image(figures["planned_flown_minmax"], "predicted and flown time per robot, MinMax"),
-        _image(figures["battery_minmax"], "battery over time, MinMax"),
-        _image(figures["cumulative_time_minmax"], "cumulative time and cost, MinMax"),
-        _image(figures["correlation_time_minmax"], "time against cost, MinMax"),
+        image_tag(figures["planned_flown_minmax"], "predicted and flown time per robot, MinMax"),
+        image_tag(figures["battery_minmax"], "battery over time, MinMax"),
+        image_tag(figures["cumulative_time_minmax"], "cumulative time and cost, MinMax"),
+        image_tag(figures["correlation_time_minmax"], "time against cost, MinMax"),
         "<h2>Files</h2><p class='note'>Plans, flight logs (CSV) and figures (PNG, SVG) are in the "
         "folder of this report; <code>summary.json</code> holds every number above.</p>",
         "</body></html>",
