@@ -15,9 +15,11 @@ so the service is folded into it: ``cost[k, i, j] = transit[k, i, j] + (service[
 service[k, j]) / 2`` for i != j, and 0 on the diagonal. A tour passes through each of its stops
 and the depot on exactly two arcs, so its ``cost`` is its transit, plus its take-off and
 landing, plus one service per stop; two tasks done in one stop (consecutive, same site) share
-it, as the simulator flies them. The matrix stays symmetric and metric, which 2-opt, or-opt and
-the MILP's degree rows rely on; the MILP's objective over the arcs equals transit plus a service
-term on the visits, exactly (degree 2 at every visited node), its LP relaxation included.
+it, as the simulator flies them. Each visit has one arc in and one out, so this holds for
+asymmetric transit too (an in-flight re-plan's start node); symmetric transit stays symmetric,
+and the triangle inequality survives. The MILP's objective over the arcs equals transit plus a
+service term on the visits, exactly (one arc in and one out at every visited node), its LP
+relaxation included.
 """
 
 from __future__ import annotations
