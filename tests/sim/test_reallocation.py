@@ -1,5 +1,6 @@
 """Mission events in the batch simulator: a lost UAV's tasks, an added task and a drained
-battery, flown open-loop (``--replan none``) and with one central re-plan per event."""
+battery, flown open-loop (``--replan none``), with one central re-plan per event and with the
+survivors' consensus auction (``--replan decentralised``)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,9 @@ from uavmrta.mission import Mission
 from uavmrta.mission.events import EventsError, MissionEvent, parse_events
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.planning.planner import plan_mission
+from uavmrta.planning.cbba import round_cap
 from uavmrta.sim.flight_logs import FlightResult
+from uavmrta.sim.reallocation import MESH_LOSS
 from uavmrta.sim.simulator import simulate
 
 #: r2's MinMax route (seed 0) takes about 109 s: lost at 55 s, about half way, it has done one
@@ -76,6 +79,62 @@ def test_a_lost_uav_s_tasks_are_all_performed_after_a_central_replan(
     assert entry["replan_s"] >= 0.0
     others = {k: v for k, v in summary["robots"].items() if k != "r2"}
     assert {v["status"] for v in others.values()} == {"mission complete"}
+
+
+@pytest.fixture(scope="module")
+def lost_decentralised(plan: MissionPlan) -> FlightResult:
+    return _fly(plan, LOSE_R2, "decentralised")
+
+
+def test_a_lost_uav_s_tasks_are_all_performed_after_a_decentralised_auction(
+    lost_decentralised: FlightResult, lost_central: FlightResult, lost_open_loop: FlightResult
+) -> None:
+    summary = lost_decentralised.summary
+    assert summary["replan"] == "decentralised"
+    assert summary["robots"]["r2"]["status"] == "lost"
+    assert summary["tasks_performed"] == summary["tasks_planned"] == 15
+    assert summary["undone"] == []
+    assert len(_performed(lost_decentralised)) == 15  # each task once
+    (entry,) = summary["reallocations"]
+    assert entry["agreed"] is True
+    assert 1 <= entry["rounds"] <= round_cap(15, MESH_LOSS)
+    assert 0 <= entry["dropped"] <= entry["messages"]
+    moved = {m["task"]: (m["from"], m["to"]) for m in entry["tasks_moved"]}
+    for u in lost_open_loop.summary["undone"]:
+        source, target = moved[u["task"]]
+        assert source == "r2" and target not in (None, "r2")
+    # The central re-plan records no auction.
+    (central,) = lost_central.summary["reallocations"]
+    assert central["rounds"] is None and central["agreed"] is None
+
+
+def test_the_decentralised_flight_is_the_same_for_a_seed(
+    plan: MissionPlan, lost_decentralised: FlightResult
+) -> None:
+    again = _fly(plan, LOSE_R2, "decentralised")
+    def settled(result: FlightResult) -> list[dict[str, Any]]:  # wall-clock time left out
+        return [{**e, "replan_s": None} for e in result.summary["reallocations"]]
+
+    assert settled(again) == settled(lost_decentralised)
+    assert again.summary["tasks_performed"] == lost_decentralised.summary["tasks_performed"]
+
+
+def test_simulate_replans_decentralised_from_the_cli(
+    plan: MissionPlan,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    plan_file = plan.save(tmp_path / "plan.json")
+    events = tmp_path / "events.yaml"
+    events.write_text("events: [{at: 55, lose: r2}]\n")
+    code, out, err = run_cli(
+        monkeypatch, capsys, "simulate", str(plan_file), "--events", str(events),
+        "--replan", "decentralised", "--mesh-loss", "0.3", "--out", str(tmp_path / "sim"),
+    )  # fmt: skip
+    assert code == 0, err
+    assert "agreed: True" in out
+    assert "tasks performed 15/15" in out
 
 
 def test_a_task_added_in_flight_is_performed_with_central_replan(plan: MissionPlan) -> None:

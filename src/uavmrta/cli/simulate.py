@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import click
 from rich.markup import escape
@@ -14,6 +14,7 @@ from uavmrta.cli.wind import gusts, turbulence_option, wind_option
 
 if TYPE_CHECKING:
     from uavmrta.mission.wind import Wind
+    from uavmrta.sim.reallocation import Replan
 
 
 @click.command()
@@ -33,10 +34,18 @@ if TYPE_CHECKING:
 )
 @click.option(
     "--replan",
-    type=click.Choice(["none", "central"]),
+    type=click.Choice(["none", "central", "decentralised"]),
     default="none",
     show_default=True,
-    help="On each event: fly on as planned (none) or re-plan the remaining tasks (central).",
+    help="On each event: fly on as planned (none), re-plan the remaining tasks (central) or "
+    "let the survivors auction them over the mesh (decentralised).",
+)
+@click.option(
+    "--mesh-loss",
+    type=click.FloatRange(0.0, 1.0, max_open=True),
+    default=0.1,
+    show_default=True,
+    help="Share of mesh messages dropped in the decentralised auction (seeded by --seed).",
 )
 def simulate(
     plan_path: str,
@@ -47,6 +56,7 @@ def simulate(
     turbulence: str | None,
     events_path: str | None,
     replan: str,
+    mesh_loss: float,
 ) -> None:
     """Fly PLAN (a mission plan file) in the batch simulator and write its logs to --out."""
     from uavmrta.files import PLAN_COPY
@@ -72,7 +82,8 @@ def simulate(
             seed=seed,
             wind=gusts(mission, flown_wind, turbulence),
             events=events,
-            replan="central" if replan == "central" else "none",
+            replan=cast("Replan", replan),
+            mesh_loss=mesh_loss,
         )
     # The plan beside its logs, before the summary that completes the folder, so that the
     # folder alone replays (`uavmrta supervise --replay`).
@@ -98,6 +109,11 @@ def simulate(
             escape(
                 f"t = {entry['t_s']:.1f} s, {entry['trigger']}: re-planned in "
                 f"{entry['replan_s']:.2f} s; moved {moves or 'nothing'}"
+                + (
+                    ""
+                    if entry.get("rounds") is None
+                    else f"; auction of {entry['rounds']} rounds, agreed: {entry['agreed']}"
+                )
             )
         )
     for entry in result.summary.get("undone", []):

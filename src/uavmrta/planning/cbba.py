@@ -206,7 +206,7 @@ def _resolve(
     if z_k == k:
         if z_i == i:
             return "update" if better() else "leave"
-        if z_i == k or z_i == NOBODY:
+        if z_i in (k, NOBODY):
             return "update"
         return "update" if newer(z_i) or better() else "leave"
     if z_k == i:

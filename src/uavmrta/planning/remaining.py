@@ -21,7 +21,9 @@ pretending the UAVs are at the depot:
 
 A task no survivor can take (sensor, reach, budget) is left out of the solve and reported with
 `ProblemData.why_no_robot`, never dropped in silence. ga-lns then solves the rest; the checker
-passes its plan as it passes every plan (`uavmrta.planning.planner.solve`).
+passes its plan as it passes every plan (`uavmrta.planning.planner.solve`). With ``method="cbba"``
+(``--replan decentralised``) the survivors share the rest out in a consensus auction
+(`uavmrta.planning.cbba`) instead, and the checker passes that plan too.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import itertools
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,7 +41,10 @@ from uavmrta.costs.dijkstra import MapPaths, map_paths
 from uavmrta.costs.flight import FlightCosts, flight_costs
 from uavmrta.errors import InfeasibleError
 from uavmrta.mission.model import Cell, Mission
+from uavmrta.planning.cbba import NOBODY, auction
+from uavmrta.planning.checker import check_plan
 from uavmrta.planning.mission_problem import cost_per_wh
+from uavmrta.planning.plan import Plan
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import Objective, ProblemData
 
@@ -99,11 +104,13 @@ class NewRoute:
 @dataclass(frozen=True)
 class Replan:
     """A re-plan's outcome: each survivor's new route, the tasks none can do (key -> reason),
-    and the seconds the re-plan took (costs, solve and check)."""
+    the seconds the re-plan took (costs, solve and check) and, for an auction, its rounds,
+    messages and whether every UAV agreed (None: a central re-plan)."""
 
     routes: Mapping[int, NewRoute]
     undone: Mapping[int, str]
     seconds: float
+    consensus: Mapping[str, Any] | None = None
 
 
 def replan_remaining(
@@ -116,10 +123,13 @@ def replan_remaining(
     seed: int = 0,
     time_limit: float | None = None,
     options: Mapping[str, Any] | None = None,
+    method: Literal["ga-lns", "cbba"] = "ga-lns",
+    loss: float = 0.0,
 ) -> Replan:
-    """Return one central re-plan of the remaining problem (see the module docstring) with
-    ga-lns (``options``: its settings, default `REPLAN_OPTIONS`; ``time_limit``: s, None for
-    none); ``blocked``: no-fly cells added since the plan, for every robot."""
+    """Return one re-plan of the remaining problem (see the module docstring) with ga-lns
+    (``options``: its settings, default `REPLAN_OPTIONS`; ``time_limit``: s, None for none) or,
+    with ``method="cbba"``, a consensus auction over a mesh losing each message with
+    probability ``loss``; ``blocked``: no-fly cells added since the plan, for every robot."""
     started = time.perf_counter()
     if not survivors:
         undone = {task.key: "no UAV is left to do it" for task in pending}
@@ -132,7 +142,32 @@ def replan_remaining(
     kept = [t for t in range(len(pending)) if t not in impossible]
     assignment: dict[int, int] = {}
     routes_local: list[tuple[int, ...]] = [() for _ in survivors]
-    if kept:
+    consensus: dict[str, Any] | None = None
+    if kept and method == "cbba":
+        solvable = problem.replaced(
+            task_site=problem.task_site[kept], task_measurement=problem.task_measurement[kept]
+        )
+        outcome = auction(solvable, loss=loss, seed=seed)
+        won = [n for n, k in enumerate(outcome.plan.assignment) if k != NOBODY]
+        report = check_plan(
+            solvable.replaced(
+                task_site=solvable.task_site[won], task_measurement=solvable.task_measurement[won]
+            ),
+            Plan.of(outcome.plan.routes, [outcome.plan.assignment[n] for n in won]),
+        )
+        if report.violations:  # a bug of the auction, never a plan to fly
+            raise AssertionError(f"the auction's plan breaks {report.violations}")
+        consensus = {
+            "agreed": outcome.agreed, "rounds": outcome.rounds,
+            "messages": outcome.messages, "dropped": outcome.dropped,
+        }  # fmt: skip
+        routes_local = list(outcome.plan.routes)
+        for n, k in enumerate(outcome.plan.assignment):
+            if k == NOBODY:
+                undone[pending[kept[n]].key] = "no survivor could bid for it within its budget"
+            else:
+                assignment[kept[n]] = k
+    elif kept:
         solvable = problem.replaced(
             task_site=problem.task_site[kept], task_measurement=problem.task_measurement[kept]
         )
@@ -156,7 +191,7 @@ def replan_remaining(
         )
         for k, s in enumerate(survivors)
     }
-    return Replan(routes, undone, time.perf_counter() - started)
+    return Replan(routes, undone, time.perf_counter() - started, consensus)
 
 
 @dataclass(frozen=True)

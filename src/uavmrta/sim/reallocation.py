@@ -16,6 +16,12 @@ able to take tasks (climbing, in transit, or at a site, whose tasks it keeps) fr
 with what is left of its budget and battery; the pending tasks are all those not done and not
 being inspected. Each survivor then flies its new route (`MissionState.replace_route`). A
 re-allocation and the tasks left undone, each with its reason, go in the flight summary.
+
+With ``decentralised`` the same remaining problem is shared out instead by the survivors
+themselves, in a consensus auction (`uavmrta.planning.cbba`) over a simulated mesh that drops
+each message with probability ``mesh_loss`` (seeded): each UAV bids with its own row of the
+problem only. The summary's re-allocation then also gives the auction's rounds, its messages
+sent and dropped, and whether every UAV ended with the same winners (``agreed``).
 """
 
 from __future__ import annotations
@@ -40,8 +46,12 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
-Replan = Literal["none", "central"]
-REPLAN_MODES: tuple[Replan, ...] = ("none", "central")
+Replan = Literal["none", "central", "decentralised"]
+REPLAN_MODES: tuple[Replan, ...] = ("none", "central", "decentralised")
+
+#: The share of mesh messages the simulated auction drops unless told otherwise: the fleet's
+#: design point (issue 15: "works with 10 % packet loss").
+MESH_LOSS = 0.1
 
 
 class EventRunner:
@@ -54,11 +64,15 @@ class EventRunner:
         events: Sequence[MissionEvent],
         replan: Replan,
         seed: int,
+        mesh_loss: float = MESH_LOSS,
     ) -> None:
         if replan not in REPLAN_MODES:
             raise ValueError(f"unknown re-plan mode {replan!r}; modes: {', '.join(REPLAN_MODES)}")
+        if not 0.0 <= mesh_loss < 1.0:
+            raise ValueError(f"mesh loss must be in [0, 1), not {mesh_loss}")
         mission = core.mission
         self.core, self.mission, self.replan, self.seed = core, mission, replan, seed
+        self.mesh_loss = mesh_loss
         self.objective = plan.objective or mission.objective
         self.events = sorted(events, key=lambda e: e.at_s)
         self._next = 0
@@ -133,11 +147,12 @@ class EventRunner:
             for x, y in event.cells:
                 mask[y, x] = True
             self.grid = dataclasses.replace(self.grid, blocked=mask)
-        if self.replan == "central":
+        if self.replan != "none":
             self._reallocate(what, t)
 
     def _reallocate(self, trigger: str, t: float) -> None:
-        """Re-plan the remaining problem once and fly the survivors' new routes."""
+        """Re-plan the remaining problem once (central, or the survivors' auction) and fly
+        the survivors' new routes."""
         core, ms, mission = self.core, self.core.state, self.mission
         done = {e.task for e in ms.events}
         position = core.dynamics.measured_position
@@ -167,6 +182,8 @@ class EventRunner:
             objective=self.objective,
             blocked=self.blocked,
             seed=self.seed + len(self.reallocations),
+            method="cbba" if self.replan == "decentralised" else "ga-lns",
+            loss=self.mesh_loss,
         )
         energy = core.battery.energy_used_wh
         new_owner: dict[int, int | None] = {task.key: None for task in pending}
@@ -201,12 +218,21 @@ class EventRunner:
                 "tasks_moved": moved,
                 "undone": [self.task_name(key) for key in replan.undone],
                 "replan_s": round(replan.seconds, 3),
+                "rounds": None,
+                "agreed": None,
+                **(replan.consensus or {}),
             }
         )
         logger.info(
             "t = %.1f s: re-plan after %s: %d task(s) moved, %d undone, %.2f s",
             t, trigger, len(moved), len(replan.undone), replan.seconds,
         )  # fmt: skip
+        if replan.consensus is not None:
+            logger.info(
+                "t = %.1f s: auction: %d round(s), %d/%d message(s) dropped, agreed: %s",
+                t, replan.consensus["rounds"], replan.consensus["dropped"],
+                replan.consensus["messages"], replan.consensus["agreed"],
+            )  # fmt: skip
 
     def _start_of(self, i: int, position: np.ndarray) -> tuple[Cell, np.ndarray, int]:
         # Where UAV i's new route starts: its cell, the point its first leg starts from (ENU

@@ -54,7 +54,7 @@ from uavmrta.sim.flight_logs import (
 )
 from uavmrta.sim.mission_state import ExitStatus, MissionState, Phase
 from uavmrta.sim.params import SimulationParams
-from uavmrta.sim.reallocation import EventRunner, Replan
+from uavmrta.sim.reallocation import MESH_LOSS, EventRunner, Replan
 from uavmrta.sim.route import (
     DEFAULT_CLEARANCE_FRACTION,
     RobotRoute,
@@ -467,6 +467,7 @@ def simulate(
     params: SimulationParams | None = None,
     events: Sequence[MissionEvent] = (),
     replan: Replan = "none",
+    mesh_loss: float = MESH_LOSS,
 ) -> FlightResult:
     """Return the flight of every UAV of a plan, flown together at a fixed step.
 
@@ -481,8 +482,9 @@ def simulate(
         params: the simulator's tunables.
         events: mission events applied at their time (`uavmrta.mission.events`); the summary
             then lists them, the re-allocations and the tasks left undone with their reasons.
-        replan: what an event triggers: "none" (fly on open-loop) or "central" (one re-plan
-            of the remaining problem, `uavmrta.sim.reallocation`).
+        replan: what an event triggers: "none" (fly on open-loop), "central" (one re-plan
+            of the remaining problem, `uavmrta.sim.reallocation`) or "decentralised" (the
+            survivors' consensus auction of it over a mesh dropping ``mesh_loss`` of messages).
     """
     if dt <= 0.0:
         raise ValueError(f"dt must be > 0 s, got {dt}")
@@ -493,7 +495,7 @@ def simulate(
     if max_time_s is None:
         max_time_s = default_max_time_s(routes, mission, p)
     core = FlightCore(mission, routes, rng=np.random.default_rng(seed), dt=dt, wind=wind, params=p)
-    runner = EventRunner(core, plan, events, replan, seed) if events else None
+    runner = EventRunner(core, plan, events, replan, seed, mesh_loss) if events else None
     while not core.all_done and core.t_s < max_time_s - 1e-9:
         if runner is not None:
             runner.apply_due()
