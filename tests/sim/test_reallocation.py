@@ -12,9 +12,9 @@ import pytest
 from helpers import run_cli
 from uavmrta.mission import Mission
 from uavmrta.mission.events import EventsError, MissionEvent, parse_events
+from uavmrta.planning.cbba import round_cap
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.planning.planner import plan_mission
-from uavmrta.planning.cbba import round_cap
 from uavmrta.sim.flight_logs import FlightResult
 from uavmrta.sim.reallocation import MESH_LOSS
 from uavmrta.sim.simulator import simulate
@@ -112,6 +112,7 @@ def test_the_decentralised_flight_is_the_same_for_a_seed(
     plan: MissionPlan, lost_decentralised: FlightResult
 ) -> None:
     again = _fly(plan, LOSE_R2, "decentralised")
+
     def settled(result: FlightResult) -> list[dict[str, Any]]:  # wall-clock time left out
         return [{**e, "replan_s": None} for e in result.summary["reallocations"]]
 

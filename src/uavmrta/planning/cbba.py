@@ -121,8 +121,7 @@ class _Agent:
             best: tuple[float, int, list[int]] | None = None
             current = tour_cost(self.cost, self.route)
             floor = self.bids[-1] if self.bids else -math.inf
-            for t in np.flatnonzero(self.capable):
-                t = int(t)
+            for t in (int(u) for u in np.flatnonzero(self.capable)):
                 if t in self.bundle:
                     continue
                 priced = self._insertion(int(self.site[t]), current)
