@@ -80,7 +80,7 @@ def test_no_bid_breaks_a_budget(loss: float) -> None:
 
 
 def test_minmax_stays_near_the_central_ga_lns() -> None:
-    # Measured over these 10 seeds at 10 % loss: mean 1.08x, worst 1.56x ga-lns's makespan.
+    # Measured over these 10 seeds at 10 % loss: mean 1.15x, worst 1.56x ga-lns's makespan.
     ratios = []
     for seed in range(10):
         problem = _remaining_like(seed, "minmax")
