@@ -7,12 +7,14 @@ from typing import Any
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 from helpers import random_problem
 from uavmrta.planning.checker import check_plan
 from uavmrta.planning.plan import Plan, tour_cost
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import ProblemData
+from uavmrta.planning.solvers.granular import granular_or_opt, granular_two_opt
 from uavmrta.planning.solvers.lns import (
     LNSParams,
     _copied,
@@ -223,6 +225,7 @@ def _anneal_merges_only(problem: ProblemData, start: Plan, moves: int) -> tuple[
         sum_weight=0.0,
         budget_weight=np.inf,
         two_opt=True,
+        near=12,
     )
     seed_numba(0)
     anneal(
@@ -267,3 +270,68 @@ def test_a_merge_that_would_break_a_budget_is_never_made():
     tight = problem.replaced(budget=np.array([0.6 * circle, np.inf, np.inf]))
     assert _anneal_merges_only(tight, split, 50)[1][0] == 0
     assert _anneal_merges_only(problem, split, 50)[1][0] > 0
+
+
+def _circle_costs(sites: int, skew: float = 0.0) -> NDArray[np.float64]:
+    """Costs between the depot (centre) and ``sites`` points on a circle; ``skew`` > 0 makes
+    them asymmetric (clockwise legs dearer)."""
+    angle = np.linspace(0, 2 * np.pi, sites, endpoint=False)
+    xy = np.vstack([[0.0, 0.0], np.c_[100 * np.cos(angle), 100 * np.sin(angle)]])
+    cost = np.linalg.norm(xy[:, None] - xy[None, :], axis=2)
+    return np.ascontiguousarray(cost + skew * np.triu(cost))
+
+
+def _proximity_lists(cost: NDArray[np.float64]) -> NDArray[np.int64]:
+    sites = np.arange(1, cost.shape[0])
+    near = np.minimum(cost, cost.T)
+    return np.array([sites[np.argsort(near[s, sites], kind="stable")] for s in range(len(cost))])
+
+
+def _cost_of(tour: NDArray[np.int64], cost: NDArray[np.float64]) -> float:
+    return float(cost[tour[:-1], tour[1:]].sum())
+
+
+def test_granular_polish_untangles_a_long_route() -> None:
+    """60 sites in circle order but for three reversed arcs and two sites out of place: the
+    granular 2-opt and or-opt, trying moves to the 4 nearest sites only, find the circle."""
+    cost = _circle_costs(60)
+    order = list(range(1, 61))
+    for a, b in ((5, 14), (25, 31), (40, 52)):
+        order[a:b] = order[a:b][::-1]
+    order.insert(20, order.pop(50))
+    order.insert(3, order.pop(35))
+    tour = np.array([0, *order, 0], dtype=np.int64)
+    lists = _proximity_lists(cost)
+    granular_two_opt(tour, cost, lists, 4)
+    granular_or_opt(tour, cost, lists, 4)
+    circle = np.array([0, *range(1, 61), 0])
+    assert sorted(tour.tolist()) == sorted(circle.tolist()) and tour[0] == tour[-1] == 0
+    assert _cost_of(tour, cost) == pytest.approx(_cost_of(circle, cost))
+
+
+def test_granular_polish_never_lengthens_an_asymmetric_tour() -> None:
+    """A reversed segment is priced in its new direction: on asymmetric costs no move makes
+    the tour dearer, from any start."""
+    cost = _circle_costs(40, skew=0.5)
+    lists = _proximity_lists(cost)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        tour = np.array([0, *rng.permutation(np.arange(1, 41)), 0], dtype=np.int64)
+        before = _cost_of(tour, cost)
+        granular_two_opt(tour, cost, lists, 3)
+        granular_or_opt(tour, cost, lists, 3)
+        assert sorted(tour[1:-1].tolist()) == list(range(1, 41))
+        assert _cost_of(tour, cost) <= before + 1e-9
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_granular_polish_gives_checked_plans(seed: int) -> None:
+    """With ``near=2`` every route of more than 4 sites is polished granularly: the plans pass
+    the checker, with budgets, and the same seed gives the same plan."""
+    problem = random_problem(seed, sites=40, tasks=70, robots=3, budget_slack=4.0)
+    options = {**FAST, "near": 2}
+    first, report = solve(problem, solver="ga-lns", seed=seed, options=options)
+    again, _ = solve(problem, solver="ga-lns", seed=seed, options=options)
+    assert report.ok and check_plan(problem, first.plan).ok
+    assert first.plan == again.plan
+    assert max(len(r) for r in first.plan.routes) > 4  # the granular polish ran

@@ -66,6 +66,9 @@ class LNSParams:
     the plan returned is always within budgets if the start or any plan seen was."""
     two_opt: bool = True
     """Run 2-opt, then or-opt, on the routes each move changed (SISR itself does not)."""
+    near: int = 12
+    """Routes of more than twice this many sites are polished by granular 2-opt and or-opt:
+    a move must join a site to one of its ``near`` nearest on the route (0: always in full)."""
     constructions: int = 8
     """Plans built from nothing with the whole fleet before the search, plus one per robot taking
     every task it can; the search starts from the best of them and the GA's (0: the GA's)."""
@@ -73,8 +76,8 @@ class LNSParams:
     """Share of a ``--time-limit`` left to the search; the GA gets the rest."""
 
     def __post_init__(self) -> None:
-        if self.iterations < 0 or self.constructions < 0 or self.max_string < 1:
-            raise ValueError("iterations and constructions must be >= 0, max_string >= 1")
+        if self.iterations < 0 or self.constructions < 0 or self.near < 0 or self.max_string < 1:
+            raise ValueError("iterations, constructions and near must be >= 0, max_string >= 1")
         if not 0 < self.end_temperature <= self.start_temperature:
             raise ValueError("temperatures must satisfy 0 < end_temperature <= start_temperature")
         weights = (
@@ -140,6 +143,7 @@ def _search_params(params: LNSParams) -> SearchParams:
         sum_weight=float(params.sum_weight),
         budget_weight=float(params.budget_weight),
         two_opt=bool(params.two_opt),
+        near=int(params.near),
     )
 
 

@@ -47,6 +47,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from uavmrta.planning.solvers.granular import granular_or_opt, granular_two_opt
 from uavmrta.planning.solvers.two_opt import _two_opt
 
 _TOLERANCE = 1e-9
@@ -94,6 +95,8 @@ class SearchParams(NamedTuple):
     sum_weight: float
     budget_weight: float
     two_opt: bool
+    near: int
+    """Granular polish: the nearest sites of a route a 2-opt or or-opt move may join (0: full)."""
 
 
 class PlanArrays(NamedTuple):
@@ -610,8 +613,11 @@ def _or_opt(tour: NDArray[np.int64], cost_k: NDArray[np.float64]) -> None:
 
 
 @njit(cache=True)
-def _polish_changed(problem: SearchProblem, plan: PlanArrays, changed: NDArray[np.bool_]) -> None:
-    """2-opt, then or-opt, the changed routes, and price them again."""
+def _polish_changed(
+    problem: SearchProblem, plan: PlanArrays, changed: NDArray[np.bool_], near: int
+) -> None:
+    """2-opt, then or-opt, the changed routes, and price them again; routes of more than
+    ``2 near`` sites (``near`` > 0) by the granular versions (`granular`), the others in full."""
     cost = problem.cost
     routes, lens, route_cost = plan.routes, plan.lens, plan.route_cost
     for k in range(lens.shape[0]):
@@ -621,8 +627,12 @@ def _polish_changed(problem: SearchProblem, plan: PlanArrays, changed: NDArray[n
         if n >= 2:  # two sites: the reverse order may be cheaper on asymmetric costs
             tour = np.zeros(n + 2, dtype=np.int64)
             tour[1 : n + 1] = routes[k, :n]
-            _two_opt(tour, cost[k])
-            _or_opt(tour, cost[k])
+            if near > 0 and 2 * near < n:
+                granular_two_opt(tour, cost[k], problem.neighbours, near)
+                granular_or_opt(tour, cost[k], problem.neighbours, near)
+            else:
+                _two_opt(tour, cost[k])
+                _or_opt(tour, cost[k])
             routes[k, :n] = tour[1 : n + 1]
         route_cost[k] = _route_cost(cost[k], routes[k], n)
 
@@ -699,7 +709,7 @@ def anneal(
         order = _insertion_order(problem, order_weights, removed, n_removed)
         _recreate(problem, trial, order, problem.capable, blink, budget_weight, changed)
         if params.two_opt or merged >= 0:  # a joined tour is not worth pricing unpolished
-            _polish_changed(problem, trial, changed)
+            _polish_changed(problem, trial, changed, params.near)
         if (
             merged >= 0
             and budget_weight == np.inf
@@ -754,7 +764,7 @@ def construct(problem: SearchProblem, params: SearchParams, tries: int, plan: Pl
         _recreate(problem, trial, order, allowed, params.blink, np.inf, changed)
         if np.any(trial.assign < 0):
             continue
-        _polish_changed(problem, trial, changed)
+        _polish_changed(problem, trial, changed, params.near)
         key = _key(problem, trial)
         if not found or _better(key, best_key):
             best_key = key
