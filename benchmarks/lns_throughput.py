@@ -68,7 +68,7 @@ def phase_run(problem, params, current, trial, moves, stage):  # type: ignore[no
                 problem, trial, order, problem.capable, params.blink, params.budget_weight, changed
             )
         if stage >= 2:
-            rr._polish_changed(problem, trial, changed, params.near)
+            rr._polish_changed(problem, trial, changed, params.near, current)
         if stage >= 3:
             key = rr._key(problem, trial)
             total += rr._value(key, problem.minmax, params.sum_weight, params.budget_weight)

@@ -302,8 +302,8 @@ def test_granular_polish_untangles_a_long_route() -> None:
     order.insert(3, order.pop(35))
     tour = np.array([0, *order, 0], dtype=np.int64)
     lists = _proximity_lists(cost)
-    granular_two_opt(tour, cost, lists, 4)
-    granular_or_opt(tour, cost, lists, 4)
+    granular_two_opt(tour, cost, lists, 4, np.ones(61, dtype=bool))
+    granular_or_opt(tour, cost, lists, 4, np.ones(61, dtype=bool))
     circle = np.array([0, *range(1, 61), 0])
     assert sorted(tour.tolist()) == sorted(circle.tolist()) and tour[0] == tour[-1] == 0
     assert _cost_of(tour, cost) == pytest.approx(_cost_of(circle, cost))
@@ -318,8 +318,8 @@ def test_granular_polish_never_lengthens_an_asymmetric_tour() -> None:
     for _ in range(10):
         tour = np.array([0, *rng.permutation(np.arange(1, 41)), 0], dtype=np.int64)
         before = _cost_of(tour, cost)
-        granular_two_opt(tour, cost, lists, 3)
-        granular_or_opt(tour, cost, lists, 3)
+        granular_two_opt(tour, cost, lists, 3, np.ones(41, dtype=bool))
+        granular_or_opt(tour, cost, lists, 3, np.ones(41, dtype=bool))
         assert sorted(tour[1:-1].tolist()) == list(range(1, 41))
         assert _cost_of(tour, cost) <= before + 1e-9
 

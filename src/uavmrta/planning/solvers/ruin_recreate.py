@@ -47,7 +47,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from uavmrta.planning.solvers.granular import granular_or_opt, granular_two_opt
+from uavmrta.planning.solvers.granular import changed_sites, granular_or_opt, granular_two_opt
 from uavmrta.planning.solvers.two_opt import _two_opt
 
 _TOLERANCE = 1e-9
@@ -614,10 +614,15 @@ def _or_opt(tour: NDArray[np.int64], cost_k: NDArray[np.float64]) -> None:
 
 @njit(cache=True)
 def _polish_changed(
-    problem: SearchProblem, plan: PlanArrays, changed: NDArray[np.bool_], near: int
+    problem: SearchProblem,
+    plan: PlanArrays,
+    changed: NDArray[np.bool_],
+    near: int,
+    before: PlanArrays,
 ) -> None:
     """2-opt, then or-opt, the changed routes, and price them again; routes of more than
-    ``2 near`` sites (``near`` > 0) by the granular versions (`granular`), the others in full."""
+    ``2 near`` sites (``near`` > 0) by the granular versions (`granular`), which look only
+    where a route differs from its version in ``before``, the others in full."""
     cost = problem.cost
     routes, lens, route_cost = plan.routes, plan.lens, plan.route_cost
     for k in range(lens.shape[0]):
@@ -628,8 +633,10 @@ def _polish_changed(
             tour = np.zeros(n + 2, dtype=np.int64)
             tour[1 : n + 1] = routes[k, :n]
             if near > 0 and 2 * near < n:
-                granular_two_opt(tour, cost[k], problem.neighbours, near)
-                granular_or_opt(tour, cost[k], problem.neighbours, near)
+                active = changed_sites(tour, before.routes[k], before.lens[k])
+                granular_two_opt(tour, cost[k], problem.neighbours, near, active)
+                active = changed_sites(tour, before.routes[k], before.lens[k])  # and 2-opt's
+                granular_or_opt(tour, cost[k], problem.neighbours, near, active)
             else:
                 _two_opt(tour, cost[k])
                 _or_opt(tour, cost[k])
@@ -709,7 +716,7 @@ def anneal(
         order = _insertion_order(problem, order_weights, removed, n_removed)
         _recreate(problem, trial, order, problem.capable, blink, budget_weight, changed)
         if params.two_opt or merged >= 0:  # a joined tour is not worth pricing unpolished
-            _polish_changed(problem, trial, changed, params.near)
+            _polish_changed(problem, trial, changed, params.near, current)
         if (
             merged >= 0
             and budget_weight == np.inf
@@ -764,7 +771,8 @@ def construct(problem: SearchProblem, params: SearchParams, tries: int, plan: Pl
         _recreate(problem, trial, order, allowed, params.blink, np.inf, changed)
         if np.any(trial.assign < 0):
             continue
-        _polish_changed(problem, trial, changed, params.near)
+        nothing = PlanArrays(*trial[:1], np.zeros_like(trial.lens), *trial[2:])  # all new
+        _polish_changed(problem, trial, changed, params.near, nothing)
         key = _key(problem, trial)
         if not found or _better(key, best_key):
             best_key = key
