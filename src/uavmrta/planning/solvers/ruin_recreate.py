@@ -771,7 +771,9 @@ def construct(problem: SearchProblem, params: SearchParams, tries: int, plan: Pl
         _recreate(problem, trial, order, allowed, params.blink, np.inf, changed)
         if np.any(trial.assign < 0):
             continue
-        nothing = PlanArrays(*trial[:1], np.zeros_like(trial.lens), *trial[2:])  # all new
+        nothing = PlanArrays(  # every leg new
+            trial.routes, np.zeros_like(trial.lens), trial.assign, trial.tasks_at, trial.route_cost
+        )
         _polish_changed(problem, trial, changed, params.near, nothing)
         key = _key(problem, trial)
         if not found or _better(key, best_key):
