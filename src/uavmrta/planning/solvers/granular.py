@@ -16,6 +16,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from uavmrta.planning.solvers.two_opt import prefix_costs, reversal_gain
+
 _TOLERANCE = 1e-9
 
 
@@ -124,9 +126,7 @@ def granular_two_opt(
     stack, top = _stack_of(tour, active)
     forward = np.zeros(n, dtype=np.float64)
     backward = np.zeros(n, dtype=np.float64)
-    for p in range(1, n):
-        forward[p] = forward[p - 1] + cost_k[tour[p - 1], tour[p]]
-        backward[p] = backward[p - 1] + cost_k[tour[p], tour[p - 1]]
+    prefix_costs(tour, cost_k, forward, backward, 1)
     threshold = _margin(tour, cost_k)
     while top > 0:
         top -= 1
@@ -146,25 +146,11 @@ def granular_two_opt(
                     j = where[c] if m < near else where[c] - 1
                 if j <= i or j > n - 2:
                     continue
-                before = (
-                    cost_k[tour[i - 1], tour[i]]
-                    + cost_k[tour[j], tour[j + 1]]
-                    + forward[j]
-                    - forward[i]
-                )
-                after = (
-                    cost_k[tour[i - 1], tour[j]]
-                    + cost_k[tour[i], tour[j + 1]]
-                    + backward[j]
-                    - backward[i]
-                )
-                if after < before - threshold:
+                if reversal_gain(tour, cost_k, forward, backward, i, j) > threshold:
                     tour[i : j + 1] = tour[i : j + 1][::-1].copy()
                     for p in range(i, j + 1):
                         where[tour[p]] = p
-                    for p in range(i, n):
-                        forward[p] = forward[p - 1] + cost_k[tour[p - 1], tour[p]]
-                        backward[p] = backward[p - 1] + cost_k[tour[p], tour[p - 1]]
+                    prefix_costs(tour, cost_k, forward, backward, i)
                     for end in (tour[i - 1], tour[i], tour[j], tour[j + 1], site):
                         top = _push(end, active, stack, top)
                     moved = True

@@ -20,6 +20,37 @@ look better by rounding then alternate for ever (a 1e19-cost instance hung ``pla
 
 
 @njit(cache=True)
+def prefix_costs(
+    tour: NDArray[np.int64],
+    cost: NDArray[np.float64],
+    forward: NDArray[np.float64],
+    backward: NDArray[np.float64],
+    start: int,
+) -> None:
+    """Fill ``forward[p]`` and ``backward[p]``, p >= ``start`` (>= 1), with the cost of the tour
+    up to position p in its direction and against it: what `reversal_gain` prices from."""
+    for p in range(start, tour.shape[0]):
+        forward[p] = forward[p - 1] + cost[tour[p - 1], tour[p]]
+        backward[p] = backward[p - 1] + cost[tour[p], tour[p - 1]]
+
+
+@njit(cache=True)
+def reversal_gain(
+    tour: NDArray[np.int64],
+    cost: NDArray[np.float64],
+    forward: NDArray[np.float64],
+    backward: NDArray[np.float64],
+    i: int,
+    j: int,
+) -> float:
+    """Return how much reversing ``tour[i..j]`` shortens the tour, the reversed segment priced
+    in its new direction (`prefix_costs`), so asymmetric costs are right."""
+    before = cost[tour[i - 1], tour[i]] + cost[tour[j], tour[j + 1]] + forward[j] - forward[i]
+    after = cost[tour[i - 1], tour[j]] + cost[tour[i], tour[j + 1]] + backward[j] - backward[i]
+    return before - after
+
+
+@njit(cache=True)
 def _two_opt(tour: NDArray[np.int64], cost: NDArray[np.float64]) -> None:
     """Improve ``tour`` (depot at both ends) in place until no reversal shortens it."""
     n = tour.shape[0]
@@ -28,26 +59,12 @@ def _two_opt(tour: NDArray[np.int64], cost: NDArray[np.float64]) -> None:
     improved = True
     while improved:
         improved = False
-        for p in range(1, n):
-            forward[p] = forward[p - 1] + cost[tour[p - 1], tour[p]]
-            backward[p] = backward[p - 1] + cost[tour[p], tour[p - 1]]
+        prefix_costs(tour, cost, forward, backward, 1)
         total = max(forward[n - 1], backward[n - 1])
         threshold = _EPSILON * max(1.0, total) if np.isfinite(total) else _EPSILON
         for i in range(1, n - 2):
             for j in range(i + 1, n - 1):
-                before = (
-                    cost[tour[i - 1], tour[i]]
-                    + cost[tour[j], tour[j + 1]]
-                    + forward[j]
-                    - forward[i]
-                )
-                after = (
-                    cost[tour[i - 1], tour[j]]
-                    + cost[tour[i], tour[j + 1]]
-                    + backward[j]
-                    - backward[i]
-                )
-                if after < before - threshold:
+                if reversal_gain(tour, cost, forward, backward, i, j) > threshold:
                     tour[i : j + 1] = tour[i : j + 1][::-1].copy()
                     improved = True
                     break
