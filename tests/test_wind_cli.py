@@ -198,8 +198,13 @@ def test_simulate_flies_the_wind_the_plan_was_priced_in(monkeypatch, capsys, tmp
     assert json.loads(plan_file.read_text())["wind"] == {"speed_m_s": 3.0, "from_deg": 45.0}
     code, out, _ = run(monkeypatch, capsys, "simulate", str(plan_file), "--out", str(logs))
     assert code == 0 and "flying in a 3 m/s wind from 45 deg (the plan's)" in out
+    summary = json.loads((logs / "summary.json").read_text())
+    assert summary["wind"] == {"speed_m_s": 3.0, "from_deg": 45.0, "turbulence": "wind"}
     code, out, _ = run(
         monkeypatch, capsys, "simulate", str(plan_file), "--out", str(logs), "--overwrite",
         "--wind", "0", "0",
     )  # fmt: skip
     assert code == 0 and "flying in a" not in out
+    summary = json.loads((logs / "summary.json").read_text())
+    # The Dryden level scaled on the wind: none at 0 m/s.
+    assert summary["wind"] == {"speed_m_s": 0.0, "from_deg": 0.0, "turbulence": "wind"}

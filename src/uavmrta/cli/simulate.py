@@ -61,6 +61,7 @@ def simulate(
     """Fly PLAN (a mission plan file) in the batch simulator and write its logs to --out."""
     from uavmrta.files import PLAN_COPY
     from uavmrta.mission.events import load_events
+    from uavmrta.mission.wind import Wind
     from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.sim.flight_logs import FLIGHT_LOGS
     from uavmrta.sim.simulator import simulate as fly
@@ -76,15 +77,22 @@ def simulate(
             f"flying in a {flown_wind.speed_m_s:g} m/s wind from {flown_wind.from_deg:g} deg "
             f"({source})"
         )
+    flown_gusts = gusts(mission, flown_wind, turbulence)
     with err.status("flying the plan..."):
         result = fly(
             plan,
             seed=seed,
-            wind=gusts(mission, flown_wind, turbulence),
+            wind=flown_gusts,
             events=events,
             replan=cast("Replan", replan),
             mesh_loss=mesh_loss,
         )
+    # What the UAVs flew in, so the folder alone says it (calm air: a zero wind, no turbulence).
+    level = turbulence or (flown_wind.turbulence if flown_wind is not None else "wind")
+    result.summary["wind"] = {
+        **(flown_wind or Wind(0.0, 0.0)).record(),
+        "turbulence": level if flown_gusts is not None else "none",
+    }
     # The plan beside its logs, before the summary that completes the folder, so that the
     # folder alone replays (`uavmrta supervise --replay`).
     written = {"plan": plan.save(Path(out_dir) / PLAN_COPY), **result.save(out_dir)}
