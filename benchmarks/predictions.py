@@ -1,11 +1,13 @@
 """Prediction benchmark (run by hand): predicted vs simulated per-robot flight time and energy.
 
     python benchmarks/predictions.py [--missions 40] [--seed 0] [--workers N] [--details FILE]
+                                     [--gps default|exact]
 
 Random missions of `benchmarks/clearance.py` (50 x 50 cells of 10 m, 6-12 obstacle circles,
 8-20 sites, 3-6 robots, 4- or 8-connected), each planned MinMax and MinSum with the default
 solver and ``--costs`` (default flight, the CLI's), predicted (`uavmrta.sim.predict.predict_flight`) and flown in calm air with the default
-GPS noise (seed 0). Per robot it compares the flight time and energy of the prediction and of
+GPS noise (seed 0), or with exact GPS (``--gps exact``: what the prediction models, without the
+flight-to-flight spread the receiver's error adds). Per robot it compares the flight time and energy of the prediction and of
 the planner's cost-based estimate (`FlightCosts.estimate`: transit costs plus one service per
 stop and the take-off and landing, converted back with the robot's rates) with the simulated
 ones; per phase (take-off, transit, inspection, landing) the mean predicted-minus-flown; and
@@ -34,6 +36,8 @@ from uavmrta.costs.flight import flight_costs
 from uavmrta.errors import MissionError
 from uavmrta.mission.load import build_mission
 from uavmrta.planning.planner import plan_mission
+from uavmrta.sim.dynamics import GpsNoiseParams
+from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.predict import PHASE_KINDS, predict_flight
 from uavmrta.sim.simulator import simulate
 
@@ -80,7 +84,7 @@ class MissionOutcome:
     bottleneck: tuple[bool, bool] | None = None  # (right, near-tie) under MinMax
 
 
-def fly_mission(seed: int, cost_model: str) -> MissionOutcome | None:
+def fly_mission(seed: int, cost_model: str, gps: str = "default") -> MissionOutcome | None:
     """Plan, predict and fly one random mission under both objectives (None: not flyable)."""
     logging.disable(logging.WARNING)
     spec = clearance_mission(seed)
@@ -90,7 +94,8 @@ def fly_mission(seed: int, cost_model: str) -> MissionOutcome | None:
             o: plan_mission(mission, objective=o, seed=0, cost_model=cost_model)  # type: ignore[arg-type]
             for o in ("minmax", "minsum")
         }
-        results = {o: simulate(p, seed=0) for o, p in plans.items()}
+        params = SimulationParams(gps=GpsNoiseParams.perfect()) if gps == "exact" else None
+        results = {o: simulate(p, seed=0, params=params) for o, p in plans.items()}
     except (MissionError, ValueError):
         return None  # a walled-in site, or no room for the take-off pads
     outcome = MissionOutcome(spec.name)
@@ -142,6 +147,9 @@ def main() -> None:
     parser.add_argument(
         "--workers", type=int, default=os.cpu_count() or 1, help="missions flown at once"
     )
+    parser.add_argument(
+        "--gps", choices=("default", "exact"), default="default", help="the GPS flown with"
+    )
     args = parser.parse_args()
     outcomes: list[MissionOutcome] = []
     # Seeds in order; a seed whose mission cannot be flown is skipped, as one process would.
@@ -150,7 +158,8 @@ def main() -> None:
         while len(outcomes) < args.missions:
             batch = range(seed, seed + max(args.workers, args.missions - len(outcomes)))
             seed = batch.stop
-            for outcome in pool.map(fly_mission, batch, [args.costs] * len(batch)):
+            runs = pool.map(fly_mission, batch, [args.costs] * len(batch), [args.gps] * len(batch))
+            for outcome in runs:
                 if outcome is not None and len(outcomes) < args.missions:
                     outcomes.append(outcome)
                     print(f"{outcome.name}: done", file=sys.stderr, flush=True)
