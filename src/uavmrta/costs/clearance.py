@@ -59,6 +59,39 @@ def segment_clearance_ok(
     return True
 
 
+def distance_to_blocked(grid: Grid, points: ArrayLike, cap_m: float) -> np.ndarray:
+    """Return each point's Euclidean distance to the blocked area, capped at ``cap_m``, m, (P,).
+
+    ``points`` (P, 2) are (east, north) in metres from the grid origin; the blocked area is the
+    blocked cells and everything outside the grid, so a point outside it is at 0. Exact (box
+    distances to every blocked cell within ``cap_m``), not sampled: the route's centring
+    (`uavmrta.sim.route`) compares clearances a few decimetres apart.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    cs = grid.cell_size
+    width, height = grid.nx * cs, grid.ny * cs
+    edge = np.minimum.reduce([pts[:, 0], width - pts[:, 0], pts[:, 1], height - pts[:, 1]])
+    best = np.clip(edge, 0.0, cap_m)
+    reach = math.ceil(cap_m / cs) + 1
+    offsets = np.arange(-reach, reach + 1)
+    cx = np.floor(pts[:, 0] / cs).astype(np.int64)
+    cy = np.floor(pts[:, 1] / cs).astype(np.int64)
+    blocked = grid.blocked
+    for dx in offsets:
+        x = cx + dx
+        for dy in offsets:
+            y = cy + dy
+            inside = (x >= 0) & (x < grid.nx) & (y >= 0) & (y < grid.ny)
+            hit = np.zeros(len(pts), dtype=bool)
+            hit[inside] = blocked[y[inside], x[inside]]
+            if not hit.any():
+                continue
+            gap_x = np.maximum(np.maximum(x * cs - pts[:, 0], pts[:, 0] - (x + 1) * cs), 0.0)
+            gap_y = np.maximum(np.maximum(y * cs - pts[:, 1], pts[:, 1] - (y + 1) * cs), 0.0)
+            best = np.where(hit, np.minimum(best, np.hypot(gap_x, gap_y)), best)
+    return best
+
+
 #: Default least distance from an inspection contour to a blocked cell, m: the route's 4.5 m,
 #: for the same GPS bias (with 2 m a UAV inspecting the Laugui site a6 strayed into the wall).
 DEFAULT_CONTOUR_CLEARANCE_M = 4.5

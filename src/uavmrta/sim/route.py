@@ -7,6 +7,13 @@ straight segment reaches with a clearance from every blocked cell (and from the 
 Consecutive cells of the Dijkstra path are always kept joinable, so the result is never worse
 than the raw path.
 
+Before the shortcuts, each cell centre of the path moves inside its own cell to where it is
+farthest from the blocked area, up to `PREFERRED_CLEARANCE_M` (`centred_points`), and a
+shortcut may not pass closer to the walls than the stretch of path it replaces (up to the same
+figure). A Dijkstra path hugs the obstacles it turns around, at half a cell (5 m on a 10 m
+grid) from them; a GPS receiver's error reaches that (see `PREFERRED_CLEARANCE_M`), so where
+the free space allows, the route keeps more. In a corridor one cell wide it stays central.
+
 Each UAV's route: take-off from its own pad on a circle of radius >= the avoidance safety
 distance around the depot (UAVs sharing the depot must not start inside each other's guarded
 sphere), the legs, an inspection at each stop, the return leg and a landing on the same pad.
@@ -15,6 +22,7 @@ Frames: ENU metres from the grid's south-west corner (the mission's `GeoReferenc
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -22,7 +30,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from uavmrta.costs.clearance import segment_clearance_ok
+from uavmrta.costs.clearance import distance_to_blocked, segment_clearance_ok
 from uavmrta.mission.model import Cell, Grid, Mission
 from uavmrta.planning.mission_plan import MissionPlan
 
@@ -34,6 +42,17 @@ FloatArray = NDArray[np.float64]
 #: with 0.3 cell a UAV of the Laugui MinMax flight strayed into an obstacle cell in calm air.
 DEFAULT_CLEARANCE_FRACTION = 0.45
 
+#: Distance from the blocked area a route keeps where the free space allows, m: four standard
+#: deviations of the default GPS bias per horizontal axis (2 m, `GpsNoiseParams`), so the true
+#: position of a UAV flying its fix along the route stays out of the obstacles. With the cell
+#: centres alone (5 m from a wall they pass) the true positions of two UAVs strayed 0.4 s each
+#: into obstacle cells over 24 random missions (benchmarks/results/clearance.md).
+PREFERRED_CLEARANCE_M = 8.0
+
+# The candidate positions of a path point inside its cell, as fractions of the cell size: a
+# lattice of 9 x 9 that stays 0.05 cell from the cell's edges.
+_CELL_LATTICE = np.linspace(-0.45, 0.45, 9)
+
 
 def cell_centres(grid: Grid, cells: Sequence[Sequence[int]]) -> FloatArray:
     """Return the centres of ``cells`` ([x, y] each), ENU metres (east, north), shape (P, 2)."""
@@ -42,22 +61,86 @@ def cell_centres(grid: Grid, cells: Sequence[Sequence[int]]) -> FloatArray:
     return np.array([grid.centre_m((int(c[0]), int(c[1]))) for c in cells], dtype=float)
 
 
-def shortcut_path(grid: Grid, points: FloatArray, clearance_m: float) -> FloatArray:
+def centred_points(
+    grid: Grid,
+    points: FloatArray,
+    clearance_m: float,
+    preferred_m: float = PREFERRED_CLEARANCE_M,
+) -> FloatArray:
+    """Return ``points`` (P, 2) with each interior point moved inside its cell away from walls.
+
+    Each interior point (the first and last, a pad or a site centre, stay) goes to the position
+    of a lattice over its own cell that is farthest from the blocked area, counted up to
+    ``preferred_m``; among equally clear positions the one nearest the original point wins, so
+    a point already ``preferred_m`` clear does not move. Points go back to where they were
+    until every segment keeps ``clearance_m`` from the blocked area, or, where the original
+    segment did not (a diagonal step past a corner), stays out of blocked cells: two moved
+    points can pass nearer a third cell's corner than either is.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2).copy()
+    if pts.shape[0] <= 2:
+        return pts
+    cs = grid.cell_size
+    inner = pts[1:-1]
+    dx, dy = np.meshgrid(_CELL_LATTICE * cs, _CELL_LATTICE * cs)
+    lattice = np.stack([dx.ravel(), dy.ravel()], axis=1)  # (L, 2)
+    cells = (np.floor(inner / cs) + 0.5) * cs  # the centre of each point's cell
+    candidates = cells[:, None, :] + lattice[None, :, :]  # (P-2, L, 2)
+    clear = distance_to_blocked(grid, candidates.reshape(-1, 2), preferred_m)
+    clear = clear.reshape(len(inner), -1)
+    moved = np.linalg.norm(candidates - inner[:, None, :], axis=2)
+    # Clearance first (to a centimetre), then the least move.
+    score = np.round(clear, 2) * 1e6 - moved
+    best = candidates[np.arange(len(inner)), np.argmax(score, axis=1)]
+    out = pts.copy()
+    out[1:-1] = best
+    need = [
+        clearance_m if segment_clearance_ok(grid, a, b, clearance_m) else 0.0
+        for a, b in itertools.pairwise(pts)
+    ]
+    moved_back = True
+    while moved_back:  # at most P - 2 passes: each one that goes on puts a point back
+        moved_back = False
+        for n in range(len(out) - 1):
+            if not segment_clearance_ok(grid, out[n], out[n + 1], need[n]):
+                for m in (n, n + 1):
+                    moved_back |= not np.array_equal(out[m], pts[m])
+                    out[m] = pts[m]
+    return out
+
+
+def shortcut_path(
+    grid: Grid,
+    points: FloatArray,
+    clearance_m: float,
+    preferred_m: float | None = None,
+) -> FloatArray:
     """Return ``points`` (P, 2) thinned by greedy line-of-sight shortcutting, ENU m.
 
     The first and last points are kept; from each kept point the next is the farthest one whose
     segment passes `segment_clearance_ok` with ``clearance_m``, or the very next point if none
-    does (so the raw path is the fallback). Repeated points are dropped.
+    does (so the raw path is the fallback). Repeated points are dropped. With ``preferred_m``
+    a shortcut must also keep as far from the blocked area as the points it skips, up to
+    ``preferred_m``: it never brings the route nearer the walls than the path it replaces.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     if pts.shape[0] == 0:
         return pts.copy()
+    if preferred_m is not None:
+        # The ends may be a pad or a site next to a wall: only the points skipped count.
+        point_clear = distance_to_blocked(grid, pts, preferred_m)
+        point_clear[[0, -1]] = preferred_m
     keep = [0]
     i = 0
     last = pts.shape[0] - 1
     while i < last:
         j = last
-        while j > i + 1 and not segment_clearance_ok(grid, pts[i], pts[j], clearance_m):
+        while j > i + 1:
+            need = clearance_m
+            if preferred_m is not None:
+                need = max(clearance_m, float(point_clear[i + 1 : j].min()) - 0.05 * grid.cell_size)
+            if segment_clearance_ok(grid, pts[i], pts[j], need):
+                break
             j -= 1
         keep.append(j)
         i = j
@@ -65,6 +148,14 @@ def shortcut_path(grid: Grid, points: FloatArray, clearance_m: float) -> FloatAr
     distinct = np.ones(out.shape[0], dtype=bool)
     distinct[1:] = np.any(np.abs(np.diff(out, axis=0)) > 1e-9, axis=1)
     return out[distinct]
+
+
+def flyable_path(grid: Grid, points: FloatArray, clearance_m: float) -> FloatArray:
+    """Return the waypoints a UAV flies for a leg's points (cell centres, pad, site), ENU m:
+    centred away from the walls (`centred_points`), then shortcut without coming nearer them
+    (`shortcut_path` with `PREFERRED_CLEARANCE_M`)."""
+    centred = centred_points(grid, points, clearance_m, PREFERRED_CLEARANCE_M)
+    return shortcut_path(grid, centred, clearance_m, PREFERRED_CLEARANCE_M)
 
 
 def depot_pads(
@@ -182,7 +273,7 @@ def robot_routes(
                 pts = np.vstack([pad[None, :], pts])
             if n == len(raw_legs) - 1:
                 pts = np.vstack([pts, pad[None, :]])
-            legs.append(RouteLeg(leg.origin, leg.target, leg.cost, shortcut_path(grid, pts, clear)))
+            legs.append(RouteLeg(leg.origin, leg.target, leg.cost, flyable_path(grid, pts, clear)))
         stops = tuple((s.site, s.tasks, s.measurements) for s in entry.stops)
         routes.append(
             RobotRoute(
@@ -225,7 +316,7 @@ def rerouted(
             pts = np.vstack([np.asarray(start_xy, dtype=float)[None, :2], pts])
         if n == len(legs) - 1:
             pts = np.vstack([pts, route.pad[None, :]])
-        new_legs.append(RouteLeg(previous, target, cost, shortcut_path(grid, pts, clearance_m)))
+        new_legs.append(RouteLeg(previous, target, cost, flyable_path(grid, pts, clearance_m)))
         previous = target
     return replace(
         route, legs=route.legs[:keep] + tuple(new_legs), stops=route.stops[:keep] + tuple(stops)
