@@ -41,7 +41,7 @@ def test_loss_draws_are_bernoulli_per_robot_at_a_uniform_share_of_the_flight() -
             shares.append(share)
     # 4000 draws per robot: the share lost is within 3 standard deviations (0.02) of P
     assert np.all(np.abs(lost / 4000 - 0.25) < 0.021), lost / 4000
-    assert 0.0 <= min(shares) and max(shares) < 1.0
+    assert min(shares) >= 0.0 and max(shares) < 1.0
     assert abs(np.mean(shares) - 0.5) < 0.02  # uniform over the flight
     assert sample_scenarios(3, 50, Sampling(loss_prob=0.0), robots=4)[7].losses == ()
 

@@ -137,9 +137,7 @@ def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
     return float(rng.uniform(low, high)) if high > low else low
 
 
-def sample_scenarios(
-    seed: int, runs: int, sampling: Sampling, robots: int = 0
-) -> list[Scenario]:
+def sample_scenarios(seed: int, runs: int, sampling: Sampling, robots: int = 0) -> list[Scenario]:
     """Return the campaign's ``runs`` scenarios; scenario ``k`` is drawn from ``(seed, k)``
     alone, so that it is the same in a campaign of any length.
 
@@ -288,10 +286,12 @@ def scaled_gps_noise(scale: float) -> Any:
     from uavmrta.sim.dynamics import GpsNoiseParams
 
     gps = GpsNoiseParams()
+    bias_e, bias_n, bias_u = gps.bias_sigma_m
+    white_e, white_n, white_u = gps.white_sigma_m
     return replace(
         gps,
-        bias_sigma_m=tuple(scale * v for v in gps.bias_sigma_m),
-        white_sigma_m=tuple(scale * v for v in gps.white_sigma_m),
+        bias_sigma_m=(scale * bias_e, scale * bias_n, scale * bias_u),
+        white_sigma_m=(scale * white_e, scale * white_n, scale * white_u),
         velocity_sigma_m_s=scale * gps.velocity_sigma_m_s,
     )
 
@@ -327,9 +327,7 @@ def fly_batch(job: PlanJob, runs: Sequence[tuple[Scenario, Replan]]) -> list[Run
     return rows
 
 
-def _flight(
-    plan: Any, scenario: Scenario, events: Sequence[MissionEvent], replan: Replan
-) -> Any:
+def _flight(plan: Any, scenario: Scenario, events: Sequence[MissionEvent], replan: Replan) -> Any:
     # The flight, or the exception it raised (recorded in its row: one bad scenario must not
     # end a campaign).
     from uavmrta.sim.params import SimulationParams
@@ -526,9 +524,7 @@ def landed_battery(rows: Iterable[RunRow]) -> dict[str, list[float]]:
     did not land, and a run that raised flew nothing."""
     battery: dict[str, list[float]] = {}
     for row in rows:
-        for robot, status, left in zip(
-            row.robots, row.statuses, row.battery_percent, strict=True
-        ):
+        for robot, status, left in zip(row.robots, row.statuses, row.battery_percent, strict=True):
             if status != LOST:
                 battery.setdefault(robot, []).append(left)
     return battery
@@ -541,7 +537,8 @@ def plan_summary(
     the runs that lost a UAV), re-allocations, makespan and battery-left quantiles."""
     flown = [r for r in rows if r.error is None]
     with_loss = [r for r in rows if r.lost_robots]
-    battery = {robot: [] for robot in reserve_percent} | landed_battery(flown)
+    battery: dict[str, list[float]] = {robot: [] for robot in reserve_percent}
+    battery |= landed_battery(flown)
     return {
         "plan": job.label,
         "plan_sha256": job.digest,

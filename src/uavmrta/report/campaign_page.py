@@ -102,7 +102,8 @@ def battery_figure(groups: Sequence[Group]) -> Figure:
     figure, axes = panels(len(groups), (6.0, 4.0))
     for ax, label, (_, _, rows, reserve) in zip(axes, group_labels(groups), groups, strict=True):
         robots = list(reserve) or sorted({robot for r in rows for robot in r.robots})
-        values = {robot: [] for robot in robots} | landed_battery(rows)
+        values: dict[str, list[float]] = {robot: [] for robot in robots}
+        values |= landed_battery(rows)
         data = [values[robot] or [math.nan] for robot in robots]
         ax.boxplot(data, whis=(1, 99), showfliers=True)
         ax.set_xticks(range(1, len(robots) + 1), robots)
@@ -175,11 +176,12 @@ def replan_figure(groups: Sequence[Group]) -> Figure:
             label=f"{mode}: runs that lost a UAV",
         )  # fmt: skip
     left.set_xticks(range(len(plans)), [_short(p) for p in plans])
-    left.set_ylim(0, 110)
+    left.set_ylim(0, 135)  # room above 100 % for the legend
+    left.set_yticks(range(0, 101, 20))
     left.set_ylabel("runs with every task performed (%)")
     left.set_title("Success rate with and without re-allocation")
     left.grid(axis="y", alpha=0.3)
-    left.legend(fontsize=MIN_FONT_PT)
+    left.legend(fontsize=MIN_FONT_PT, loc="upper center", ncols=2)
     order = sorted(range(len(ticks)), key=ticks.__getitem__)
     right.boxplot([spans[i] for i in order], positions=[ticks[i] for i in order], whis=(1, 99))
     right.set_xticks([ticks[i] for i in order], [names[i] for i in order])
@@ -298,7 +300,11 @@ def _sampling_note(summary: dict[str, Any]) -> str:
     gps = f"{gps_low:g}" if gps_low == gps_high else f"uniform in {gps_low:g}-{gps_high:g}"
     parts = [
         f"{summary['run_count']} runs ({summary['runs_per_plan']} scenarios per plan"
-        + (f", each flown with --replan {', '.join(summary['replan'])}" if summary["replan"] else "")
+        + (
+            f", each flown with --replan {', '.join(summary['replan'])}"
+            if summary["replan"]
+            else ""
+        )
         + f"), seed {summary['seed']}",
         f"mean wind uniform in {low:g}-{high:g} m/s from a uniform direction, Dryden "
         "turbulence from its speed",
