@@ -150,7 +150,7 @@ def lossy(
     events.write_text(EVENTS)
     out = folder / "out"
     args = ["campaign", str(shared_plan), "--runs", "4", "--wind", "0:6", "--seed", "7"]
-    lossy = ["--loss-prob", "0.5", "--events", str(events), "--replan", "none", "central"]
+    lossy = ["--loss-prob", "0.5", "--events", str(events), "--replan", "none,central"]
     cli.main([*args, *lossy, "--workers", "1", "--out", str(out)], standalone_mode=False)
     return out, events, _rows(out)
 

@@ -50,7 +50,7 @@ def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
     cli.main(
         [
             "campaign", str(plan), "--runs", "3", "--wind", "0:6", "--seed", "2",
-            "--loss-prob", "0.5", "--replan", "none", "central", "--workers", "1",
+            "--loss-prob", "0.5", "--replan", "none,central", "--workers", "1",
             "--out", str(out),
         ],
         standalone_mode=False,

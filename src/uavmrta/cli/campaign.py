@@ -85,32 +85,6 @@ def _replan_modes(
     return tuple(mode for mode in REPLAN_MODES if mode in given)
 
 
-class _ModesOption(click.Option):
-    """An option whose value is one or more words: ``--replan none central``.
-
-    Click gives an option a fixed number of values; the words after the first that are
-    re-plan modes are taken as more of them (and not as PLAN arguments), as the option's
-    ``multiple`` would take ``--replan none --replan central``. This reaches into click's
-    parser (its ``_long_opt`` table, stable across click 8), the one place it lets an option
-    read on.
-    """
-
-    def add_to_parser(self, parser: Any, ctx: click.Context) -> None:
-        from uavmrta.sim.reallocation import REPLAN_MODES
-
-        super().add_to_parser(parser, ctx)
-        for name in self.opts:
-            parsed = parser._long_opt.get(name) or parser._short_opt.get(name)
-            take = parsed.process
-
-            def process(value: Any, state: Any, take: Any = take) -> None:
-                take(value, state)
-                while state.rargs and state.rargs[0] in REPLAN_MODES:
-                    take(state.rargs.pop(0), state)
-
-            parsed.process = process
-
-
 def _scheduler(_ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
     if value is not None and not SCHEDULER_ADDRESS.match(value):
         raise click.BadParameter(
@@ -165,12 +139,12 @@ def _scheduler(_ctx: click.Context, param: click.Parameter, value: str | None) -
 )
 @click.option(
     "--replan",
-    cls=_ModesOption,
     multiple=True,
-    metavar="MODE [MODE...]",
+    metavar="MODE[,MODE...]",
     callback=_replan_modes,
     help="What an event (or a sampled loss) triggers: none, central or decentralised, as in "
-    "uavmrta simulate --replan; with several modes every scenario is flown once per mode. "
+    "uavmrta simulate --replan; with several modes (--replan none,central or --replan none "
+    "--replan central) every scenario is flown once per mode. "
     "Default: none.",
 )
 @click.option(
