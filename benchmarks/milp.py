@@ -1,7 +1,8 @@
 """MILP benchmark (run by hand): optimality within 1 s on paper-size missions, time-limit overshoot.
 
     python benchmarks/milp.py [--seeds N] [--seconds 1] [--options '{"formulation": "arcs"}']
-                              [--overshoot-seeds 1] [--compare] [--out benchmarks/results/milp.md]
+                              [--overshoot-seeds 1] [--compare] [--bound-seeds 1]
+                              [--bound-seconds 10] [--out benchmarks/results/milp.md]
 
 Issue 3's goals for the MILP, measured:
 
@@ -12,7 +13,9 @@ Issue 3's goals for the MILP, measured:
 2. The overshoot of the time limit (wall time of the whole solve, warm start included, over the
    limit) at 1, 2 and 5 s on random Euclidean cases of 10, 20 and 50 sites (4, 4 and 8 robots,
    both objectives): the goal is at most 1.05.
-3. How fast a stop request ends a solve: the event set 0.3 s into a 30 s solve of a 30-site
+3. The bound at 50 and 100 sites (issue 18, item 4): the quality suite's cases of that size at
+   ``--bound-seconds``, the route-column LP's bound beside HiGHS's, and the plan's gap.
+4. How fast a stop request ends a solve: the event set 0.3 s into a 30 s solve of a 30-site
    mission.
 
 Every plan goes through the checker (`uavmrta.planning.planner.solve`). ``--options`` passes
@@ -81,6 +84,45 @@ def optimality(seeds: int, seconds: float, options: dict[str, object]) -> list[s
     return lines
 
 
+def bounds(seeds: int, seconds: float, options: dict[str, object]) -> list[str]:
+    """Return the markdown table of the bounds at 50 and 100 sites: the route-column LP's
+    (column generation, `route_bound`), HiGHS's on the arc model, and the gap of the plan."""
+    lines = [
+        f"## Bounds at 50 and 100 sites, time limit {seconds:g} s",
+        "",
+        "The plan is the warm start's (ga-lns) unless the MILP improved it. trivial: the",
+        "largest cheapest round trip of a task; route LP: the column generation's Lagrangian",
+        "bound (converged: the LP's optimum); bound: the best of it and HiGHS's; gap: (objective",
+        "- bound) / objective.",
+        "",
+        "| case | objective | start | trivial | route LP | route LP status | bound | gap |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    from uavmrta.planning.solvers.milp.route_bound import trivial_bound
+
+    gaps: dict[str, list[float]] = {}
+    for case in suite(seeds, [50, 100], [seconds, seconds]):
+        if case.group == "paper":
+            continue
+        result, report = solve(case.problem, solver="milp", time_limit=seconds, options=options)
+        assert report.ok
+        stats = result.stats
+        size = str(case.problem.num_sites - 1)
+        gaps.setdefault(f"{size} {case.problem.objective}", []).append(stats["gap"] or 1.0)
+        lines.append(
+            f"| {case.name} | {report.objective_value:.1f} | "
+            f"{_number(stats['start_objective'], '.1f')} | {trivial_bound(case.problem):.1f} | "
+            f"{_number(stats['route_lp_bound'], '.1f')} | {stats['route_lp']} | "
+            f"{_number(stats['objective_bound'], '.1f')} | {_number(stats['gap'], '.2%')} |"
+        )
+        print(lines[-1], flush=True)
+    lines += [""] + [
+        f"- {key}: median gap {np.median(values):.2%}, max {max(values):.2%} ({len(values)} cases)"
+        for key, values in gaps.items()
+    ]
+    return [*lines, ""]
+
+
 def overshoot(seeds: int, options: dict[str, object]) -> list[str]:
     """Return the markdown table of wall time / time limit on 10, 20 and 50 sites."""
     lines = [
@@ -144,6 +186,8 @@ def main() -> None:
         action="store_true",
         help="also the share optimal of the arc model (GSECs) and of the earlier MTZ model",
     )
+    parser.add_argument("--bound-seeds", type=int, default=1)
+    parser.add_argument("--bound-seconds", type=float, default=10.0)
     parser.add_argument("--out", default="benchmarks/results/milp.md")
     args = parser.parse_args()
     options = json.loads(args.options)
@@ -174,6 +218,7 @@ def main() -> None:
             ("arcs with MTZ, warm start 20% (the earlier model)", EARLIER),
         ):
             lines += [f"{label}: " + optimality(args.seeds, args.seconds, other)[-2], ""]
+    lines += bounds(args.bound_seeds, args.bound_seconds, options)
     lines += overshoot(args.overshoot_seeds, options)
     lines += stop_latency(options)
     out = Path(args.out)

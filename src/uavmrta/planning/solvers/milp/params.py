@@ -31,6 +31,13 @@ class MILPParams:
     subtours: str = "gsec"
     """Subtour elimination: "gsec" (iterative generalised SECs) or "mtz" (the weaker MTZ)."""
 
+    route_bound_share: float = 0.8
+    """Share of the time left after the warm start given to the route-column LP's bound
+    (`route_bound`) on arc-model missions of at least ``route_bound_sites`` sites: beyond some
+    30 sites the arc model's own bound is weak (none at 100) and its search does not improve
+    on the warm start. 0 turns it off."""
+    route_bound_sites: int = 30
+
     @staticmethod
     def from_mapping(options: Mapping[str, Any]) -> MILPParams:
         """Return the params from options, refusing unknown keys (``start_plan`` excepted)."""
@@ -47,4 +54,6 @@ class MILPParams:
             raise ValueError(f"formulation must be auto, routes or arcs, not {params.formulation}")
         if params.subtours not in ("gsec", "mtz"):
             raise ValueError(f"subtours must be gsec or mtz, not {params.subtours}")
+        if not 0.0 <= params.route_bound_share < 1.0:
+            raise ValueError(f"route_bound_share must be in [0, 1), not {params.route_bound_share}")
         return params

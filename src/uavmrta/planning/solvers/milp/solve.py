@@ -23,6 +23,7 @@ from uavmrta.planning.solvers.milp.formulation import Formulation
 from uavmrta.planning.solvers.milp.highs import HighsProcess, _hlp, _import_highspy
 from uavmrta.planning.solvers.milp.params import MILPParams
 from uavmrta.planning.solvers.milp.rounds import _key, _Solver
+from uavmrta.planning.solvers.milp.route_bound import RouteBound, route_lp_bound
 from uavmrta.planning.solvers.milp.route_columns import ROUTE_MAX_COLUMNS, _route_layout
 from uavmrta.planning.solvers.milp.warm_start import _usable_start, _warm_start_plan
 
@@ -44,6 +45,41 @@ _ROUTE_SMALL_COLUMNS = 8000
 """Route models up to this size (paper-size: some 4000) stop within the 2% margin."""
 _ROOT_SHARE = 0.3
 """At most this share of the time left goes to the LP rounds of GSEC separation."""
+
+
+def _route_bound(
+    highspy: Any,
+    problem: ProblemData,
+    params: MILPParams,
+    formulation: str,
+    start: Plan | None,
+    deadline: float | None,
+    stop: threading.Event | None,
+) -> RouteBound | None:
+    """Return the route-column LP's bound (`route_bound`) on the arc model's larger missions,
+    given ``params.route_bound_share`` of the time left; None where it does not run."""
+    if (
+        formulation != "arcs"
+        or problem.num_sites - 1 < params.route_bound_sites
+        or params.route_bound_share <= 0
+    ):
+        return None
+    until = None
+    if deadline is not None:
+        now = time.perf_counter()
+        until = now + params.route_bound_share * max(0.0, deadline - now)
+    return route_lp_bound(
+        highspy, problem, start, deadline=until, stop=stop, threads=params.threads
+    )
+
+
+def _route_stats(route_bound: RouteBound | None) -> dict[str, Any]:
+    """Return the route-column LP's statistics: its bound (None when it did not run) and
+    whether its column generation converged (the bound is then the LP's optimum)."""
+    if route_bound is None:
+        return {"route_lp_bound": None, "route_lp": "not run"}
+    converged = "converged" if route_bound.converged else "stopped"
+    return {"route_lp_bound": route_bound.bound, "route_lp": converged}
 
 
 def _stopped_before_the_model(
@@ -72,6 +108,7 @@ def _stopped_before_the_model(
             "minmax_tie_break": "skipped" if problem.objective == "minmax" else "none",
             "formulation": formulation,
             "interrupted": True,
+            **_route_stats(None),
         },
     )
 
@@ -147,6 +184,7 @@ def _solve_milp(
     else:
         model, rows = _arc_layout(problem, mtz=params.subtours == "mtz")
     lp, arrays = _hlp(highspy, model, rows, problem)
+    route_bound = _route_bound(highspy, problem, params, formulation, start, deadline, stop)
     start_objective = None
     if start is not None:
         start = _usable_start(problem, model, start)
@@ -186,7 +224,8 @@ def _solve_milp(
     plan = first.plan
     optimal = first.status == "optimal"
     objective = _key(problem, plan)[0]
-    bound = objective if optimal else min(max(first.bound, root_bound), objective)
+    route_lp = -math.inf if route_bound is None else route_bound.bound
+    bound = objective if optimal else min(max(first.bound, root_bound, route_lp), objective)
     nodes, rounds = first.nodes, first.rounds
     interrupted = first.status == "interrupted"
     tie_break = "none"
@@ -248,5 +287,6 @@ def _solve_milp(
             "minmax_tie_break": tie_break,
             "formulation": formulation,
             "interrupted": interrupted,
+            **_route_stats(route_bound),
         },
     )
