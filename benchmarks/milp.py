@@ -2,7 +2,8 @@
 
     python benchmarks/milp.py [--seeds N] [--seconds 1] [--options '{"formulation": "arcs"}']
                               [--overshoot-seeds 1] [--compare] [--bound-seeds 1]
-                              [--bound-seconds 10] [--out benchmarks/results/milp.md]
+                              [--bound-seconds 10] [--sections optimality,bounds,overshoot,stop]
+                              [--out benchmarks/results/milp.md]
 
 Issue 3's goals for the MILP, measured:
 
@@ -188,6 +189,11 @@ def main() -> None:
     )
     parser.add_argument("--bound-seeds", type=int, default=1)
     parser.add_argument("--bound-seconds", type=float, default=10.0)
+    parser.add_argument(
+        "--sections",
+        default="optimality,bounds,overshoot,stop",
+        help="which parts to run (a comma list of optimality, bounds, overshoot, stop)",
+    )
     parser.add_argument("--out", default="benchmarks/results/milp.md")
     args = parser.parse_args()
     options = json.loads(args.options)
@@ -210,17 +216,22 @@ def main() -> None:
         "Wall times include the warm start and the model building. Every plan passed the checker.",
         "",
     ]
-    lines += optimality(args.seeds, args.seconds, options)
-    if args.compare:
+    sections = set(args.sections.split(","))
+    if "optimality" in sections:
+        lines += optimality(args.seeds, args.seconds, options)
+    if args.compare and "optimality" in sections:
         lines += ["## The arc model on the same cases (summary lines)", ""]
         for label, other in (
             ("arcs with GSECs", {"formulation": "arcs"}),
             ("arcs with MTZ, warm start 20% (the earlier model)", EARLIER),
         ):
             lines += [f"{label}: " + optimality(args.seeds, args.seconds, other)[-2], ""]
-    lines += bounds(args.bound_seeds, args.bound_seconds, options)
-    lines += overshoot(args.overshoot_seeds, options)
-    lines += stop_latency(options)
+    if "bounds" in sections:
+        lines += bounds(args.bound_seeds, args.bound_seconds, options)
+    if "overshoot" in sections:
+        lines += overshoot(args.overshoot_seeds, options)
+    if "stop" in sections:
+        lines += stop_latency(options)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines))

@@ -3,6 +3,13 @@
     python benchmarks/quality.py [--seeds N] [--sizes 10,20,50,100] [--seconds 1,2,10,10]
                                  [--out benchmarks/results/quality]
 
+``--tsplib FILE ... [--salesmen 2,3,5,7] --seconds 10`` runs the MinMax mTSP of TSPLIB EUC_2D
+files instead (mTSPLib's eil51, berlin52, eil76, rat99; not in the repository: supply them).
+
+``--sizes 300,1000 --seconds 10,10`` runs the large cases (issue 18, item 5): Euclidean, 600
+and 2000 tasks, 15 and 20 robots, both objectives, ga-lns against OR-Tools and PyVRP only (see
+`LARGE_SITES`).
+
 The seeded suite (issue 3, item 3): the paper-size Laugui mission and random missions of 10
 ("paper-size"), 20, 50 and 100 sites with about two tasks per site over four measurement types,
 4, 8 and 12 robots with two or three sensors and cost factors in [0.8, 1.2]; both objectives;
@@ -46,6 +53,11 @@ from planning import random_mission  # the planning benchmark's grid missions
 
 SOLVERS = ("ga-paper", "ga-lns", "milp", "ortools", "pyvrp")
 MTSP_ROBOTS = {20: 2, 50: 3, 100: 4}
+LARGE_SITES = 300
+"""From this size the suite holds the Euclidean cases only (a grid mission's budget comes from a
+ga-paper plan, minutes at 1000 sites), and the MILP and ga-paper do not run (the arc model
+alone would hold 20 million columns at 1000 sites; ga-paper's fixed generations take minutes)."""
+LARGE_SOLVERS = ("ga-lns", "ortools", "pyvrp")
 
 
 @dataclass(frozen=True)
@@ -91,6 +103,64 @@ def euclidean(seed: int, sites: int, robots: int, objective: Objective, mtsp: bo
     )
 
 
+def tsplib_problem(path: Path, salesmen: int) -> ProblemData:
+    """Return the MinMax mTSP of a TSPLIB EUC_2D file (mTSPLib's convention: node 1 the depot,
+    distances rounded to the nearest integer, every salesman the same); SystemExit naming the
+    file and the problem when it cannot be read."""
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise SystemExit(f"{path}: cannot read the TSPLIB file ({exc.strerror})") from exc
+    header: dict[str, str] = {}
+    coords: list[tuple[float, float]] = []
+    section = False
+    for number, line in enumerate(lines, start=1):
+        text = line.strip()
+        if not text or text == "EOF":
+            continue
+        if text.startswith("NODE_COORD_SECTION"):
+            section = True
+        elif section:
+            fields = text.split()
+            try:
+                coords.append((float(fields[1]), float(fields[2])))
+            except (IndexError, ValueError):
+                raise SystemExit(f"{path}:{number}: not a coordinate line: {text!r}") from None
+        elif ":" in text:
+            key, value = text.split(":", 1)
+            header[key.strip().upper()] = value.strip()
+    if header.get("EDGE_WEIGHT_TYPE", "EUC_2D") != "EUC_2D":
+        raise SystemExit(f"{path}: EDGE_WEIGHT_TYPE {header['EDGE_WEIGHT_TYPE']}, not EUC_2D")
+    if len(coords) < 3:
+        raise SystemExit(f"{path}: {len(coords)} nodes in NODE_COORD_SECTION, at least 3 needed")
+    xy = np.array(coords)
+    distance = np.floor(np.linalg.norm(xy[:, None] - xy[None], axis=2) + 0.5)  # TSPLIB's nint
+    sites = len(coords) - 1
+    return ProblemData.build(
+        name=f"{header.get('NAME', path.stem)}-m{salesmen}",
+        objective="minmax",
+        cost=np.repeat(distance[None], salesmen, axis=0),
+        carries=np.ones((salesmen, 1), dtype=bool),
+        task_site=np.arange(1, sites + 1),
+        task_measurement=np.zeros(sites, dtype=np.int64),
+        budget=np.full(salesmen, np.inf),
+        site_ids=tuple(f"n{i + 1}" for i in range(sites + 1)),
+        robot_ids=tuple(f"r{k}" for k in range(salesmen)),
+        measurement_ids=("visit",),
+    )
+
+
+def tsplib_cases(paths: list[str], salesmen: list[int], seconds: float) -> list[Case]:
+    """Return the MinMax mTSP cases of user-supplied TSPLIB files (mTSPLib: eil51, berlin52,
+    eil76, rat99 with 2, 3, 5 and 7 salesmen); the files are not in the repository."""
+    return [
+        Case(f"{problem.name}-minmax", "mtsplib", problem, seconds)
+        for path in paths
+        for m in salesmen
+        for problem in [tsplib_problem(Path(path), m)]
+    ]
+
+
 def with_budget(problem: ProblemData) -> ProblemData:
     """Return the problem with a budget for every robot: 1.1 x a quick MinMax plan's longest."""
     _, report = solve(problem.with_objective("minmax"), solver="ga-paper")
@@ -105,10 +175,16 @@ def suite(seeds: int, sizes: list[int], seconds: list[float]) -> list[Case]:
     for objective in ("minsum", "minmax"):
         problem, _ = problem_from_mission(laugui, objective=objective)
         cases.append(Case(f"laugui-{objective}", "paper", problem, seconds[0]))
-    robots_of = {10: 4, 20: 4, 50: 8, 100: 12}
+    robots_of = {10: 4, 20: 4, 50: 8, 100: 12, 300: 15, 1000: 20}
     for size, limit in zip(sizes, seconds, strict=True):
         group = "paper" if size <= 10 else f"{size}"
         robots = robots_of.get(size, 8)
+        if size >= LARGE_SITES:
+            for seed in range(seeds):
+                for objective in ("minsum", "minmax"):
+                    q = euclidean(seed, size, robots, objective, mtsp=False)  # type: ignore[arg-type]
+                    cases.append(Case(f"{q.name}-{objective}", group, q, limit))
+            continue
         for seed in range(seeds):
             grid_mission = build_mission(random_mission(seed, size + 1, 2 * size, robots))
             grid, _ = problem_from_mission(grid_mission, objective="minsum")
@@ -149,6 +225,8 @@ def run_case(case: Case, solvers: list[str]) -> list[dict[str, object]]:
     rows = []
     for solver in solvers:
         if solver == "pyvrp" and case.problem.objective == "minmax":
+            continue
+        if case.problem.num_sites - 1 >= LARGE_SITES and solver not in LARGE_SOLVERS:
             continue
         limit = None if solver in ("ga-paper",) else case.seconds
         started = time.perf_counter()
@@ -247,6 +325,13 @@ def main() -> None:
     parser.add_argument("--sizes", default="10,20,50,100")
     parser.add_argument("--seconds", default="1,2,10,10")
     parser.add_argument("--solvers", default=",".join(SOLVERS))
+    parser.add_argument(
+        "--tsplib",
+        nargs="*",
+        default=[],
+        help="TSPLIB EUC_2D files (e.g. mTSPLib's eil51.tsp): their MinMax mTSP cases only",
+    )
+    parser.add_argument("--salesmen", default="2,3,5,7")
     parser.add_argument("--out", default="benchmarks/results/quality")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
@@ -255,7 +340,11 @@ def main() -> None:
     warm, _ = problem_from_mission(load_mission(example_path("laugui")))
     for solver in ("ga-paper", "ga-lns"):
         solve(warm, solver=solver)  # compile the numba kernels outside the timings
-    cases = suite(args.seeds, sizes, seconds)
+    if args.tsplib:
+        salesmen = [int(m) for m in args.salesmen.split(",")]
+        cases = tsplib_cases(args.tsplib, salesmen, seconds[0])
+    else:
+        cases = suite(args.seeds, sizes, seconds)
     rows: list[dict[str, object]] = []
     for case in cases:
         rows += run_case(case, solvers)

@@ -31,11 +31,13 @@ class MILPParams:
     subtours: str = "gsec"
     """Subtour elimination: "gsec" (iterative generalised SECs) or "mtz" (the weaker MTZ)."""
 
-    route_bound_share: float = 0.8
+    route_bound_share: float | None = None
     """Share of the time left after the warm start given to the route-column LP's bound
-    (`route_bound`) on arc-model missions of at least ``route_bound_sites`` sites: beyond some
-    30 sites the arc model's own bound is weak (none at 100) and its search does not improve
-    on the warm start. 0 turns it off."""
+    (`route_bound`) on arc-model missions of at least ``route_bound_sites`` sites, where the
+    arc model's search no longer improves on the warm start; None: 0.8 for MinMax (the arc
+    model's own bound is then the trivial one, or none), 0.5 for MinSum (whose arc-model bound
+    at 100 sites, 11% below the plan, the column generation does not reach in 10 s). 0 turns
+    it off."""
     route_bound_sites: int = 30
 
     @staticmethod
@@ -54,6 +56,6 @@ class MILPParams:
             raise ValueError(f"formulation must be auto, routes or arcs, not {params.formulation}")
         if params.subtours not in ("gsec", "mtz"):
             raise ValueError(f"subtours must be gsec or mtz, not {params.subtours}")
-        if not 0.0 <= params.route_bound_share < 1.0:
+        if params.route_bound_share is not None and not 0.0 <= params.route_bound_share < 1.0:
             raise ValueError(f"route_bound_share must be in [0, 1), not {params.route_bound_share}")
         return params

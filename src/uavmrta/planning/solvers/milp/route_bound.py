@@ -312,8 +312,11 @@ def route_lp_bound(
             new += [(k, sites) for k in classes[g] if reduced[k] < -_REDUCED_COST_TOLERANCE]
         return lagrangian, new
 
-    best, lp_value, rounds, converged = z0, np.nan, 0, False
-    center: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+    lp_value, rounds, converged = np.nan, 0, False
+    # the centre starts at no prizes, where L is 0 (MinSum) or z0 (MinMax, nu = 0): the
+    # smoothed duals then grow from it instead of starting from the first LP's extreme ones
+    center = (np.zeros(problem.num_tasks), np.zeros(problem.num_robots))
+    best = z0 if minmax else 0.0
     while not out_of_time():
         solved, lp_value, pi, mu, nu = master.solve()
         if not solved:
@@ -322,7 +325,7 @@ def route_lp_bound(
             nu = nu / nu.sum()
         rounds += 1
         points = [(pi, nu)]
-        if center is not None and smoothing > 0:
+        if smoothing > 0:
             mixed = (
                 smoothing * center[0] + (1 - smoothing) * pi,
                 smoothing * center[1] + (1 - smoothing) * nu,
@@ -351,4 +354,4 @@ def route_lp_bound(
             best,
             master.columns,
         )
-    return RouteBound(best, lp_value, converged, rounds, master.columns, z0)
+    return RouteBound(max(best, z0), lp_value, converged, rounds, master.columns, z0)

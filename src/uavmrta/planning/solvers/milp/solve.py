@@ -57,17 +57,17 @@ def _route_bound(
     stop: threading.Event | None,
 ) -> RouteBound | None:
     """Return the route-column LP's bound (`route_bound`) on the arc model's larger missions,
-    given ``params.route_bound_share`` of the time left; None where it does not run."""
-    if (
-        formulation != "arcs"
-        or problem.num_sites - 1 < params.route_bound_sites
-        or params.route_bound_share <= 0
-    ):
+    given its share of the time left (`MILPParams.route_bound_share`); None where it does not
+    run."""
+    share = params.route_bound_share
+    if share is None:
+        share = 0.8 if problem.objective == "minmax" else 0.5
+    if formulation != "arcs" or problem.num_sites - 1 < params.route_bound_sites or share <= 0:
         return None
     until = None
     if deadline is not None:
         now = time.perf_counter()
-        until = now + params.route_bound_share * max(0.0, deadline - now)
+        until = now + share * max(0.0, deadline - now)
     return route_lp_bound(
         highspy, problem, start, deadline=until, stop=stop, threads=params.threads
     )
