@@ -34,10 +34,10 @@ class MILPParams:
     route_bound_share: float | None = None
     """Share of the time left after the warm start given to the route-column LP's bound
     (`route_bound`) on arc-model missions of at least ``route_bound_sites`` sites, where the
-    arc model's search no longer improves on the warm start; None: 0.8 for MinMax (the arc
-    model's own bound is then the trivial one, or none), 0.5 for MinSum (whose arc-model bound
-    at 100 sites, 11% below the plan, the column generation does not reach in 10 s). 0 turns
-    it off."""
+    arc model's search no longer improves on the warm start. None: 0.5 for MinSum, 0 for
+    MinMax, whose LP lets robots share routes fractionally and stayed at the trivial bound on
+    every 50- and 100-site case while taking HiGHS's time (benchmarks/results/milp.md).
+    0 turns it off."""
     route_bound_sites: int = 30
 
     @staticmethod

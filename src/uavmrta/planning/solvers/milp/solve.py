@@ -23,7 +23,7 @@ from uavmrta.planning.solvers.milp.formulation import Formulation
 from uavmrta.planning.solvers.milp.highs import HighsProcess, _hlp, _import_highspy
 from uavmrta.planning.solvers.milp.params import MILPParams
 from uavmrta.planning.solvers.milp.rounds import _key, _Solver
-from uavmrta.planning.solvers.milp.route_bound import RouteBound, route_lp_bound
+from uavmrta.planning.solvers.milp.route_bound import RouteBound, route_lp_bound, trivial_bound
 from uavmrta.planning.solvers.milp.route_columns import ROUTE_MAX_COLUMNS, _route_layout
 from uavmrta.planning.solvers.milp.warm_start import _usable_start, _warm_start_plan
 
@@ -61,7 +61,7 @@ def _route_bound(
     run."""
     share = params.route_bound_share
     if share is None:
-        share = 0.8 if problem.objective == "minmax" else 0.5
+        share = 0.0 if problem.objective == "minmax" else 0.5
     if formulation != "arcs" or problem.num_sites - 1 < params.route_bound_sites or share <= 0:
         return None
     until = None
@@ -225,7 +225,10 @@ def _solve_milp(
     optimal = first.status == "optimal"
     objective = _key(problem, plan)[0]
     route_lp = -math.inf if route_bound is None else route_bound.bound
-    bound = objective if optimal else min(max(first.bound, root_bound, route_lp), objective)
+    # the trivial bound (some robot flies each task's cheapest round trip) holds for both
+    # objectives: a bound even where HiGHS found none (MinMax on 100 sites)
+    best_bound = max(first.bound, root_bound, route_lp, trivial_bound(problem))
+    bound = objective if optimal else min(best_bound, objective)
     nodes, rounds = first.nodes, first.rounds
     interrupted = first.status == "interrupted"
     tie_break = "none"
