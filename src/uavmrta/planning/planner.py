@@ -26,6 +26,7 @@ from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.planning.mission_problem import problem_from_mission
 from uavmrta.planning.problem import Objective, ProblemData
 from uavmrta.planning.solvers import DEFAULT_SOLVER, SOLVERS, Progress, SolveResult
+from uavmrta.planning.solvers.milp.ng_pricing import compile_ng_kernels
 
 _COMPILED_SOLVERS = frozenset({"ga-paper", "ga-lns", "milp"})
 """Solvers running numba kernels (the MILP starts from ga-lns)."""
@@ -176,6 +177,8 @@ def solve(
         )
     if solver in _COMPILED_SOLVERS:
         compile_kernels()
+    if solver == "milp":
+        compile_ng_kernels()  # the route LP's pricing (beyond 30 sites)
     granted, budget = _solver_budget(time_limit, started, reserve_s)
     rng = np.random.default_rng(seed)
     result = SOLVERS[solver](

@@ -154,3 +154,13 @@ def ng_neighbours(cost: NDArray[np.float64], size: int) -> NDArray[np.int64]:
     np.fill_diagonal(between, -np.inf)  # j itself first
     order = np.argsort(between, axis=1, kind="stable")[:, :size] + 1
     return np.vstack([np.zeros((1, size), dtype=np.int64), order.astype(np.int64)])
+
+
+def compile_ng_kernels() -> None:
+    """Compile the pricing's kernels, or load them from numba's cache, on a three-site graph:
+    called before the MILP's clock starts (`uavmrta.planning.planner.solve`), so that a cold
+    compile (tens of seconds) is not taken from the time limit."""
+    arc = np.array(
+        [[0.0, 1.0, 2.0, 1.0], [1.0, 0.0, 1.0, 2.0], [2.0, 1.0, 0.0, 1.0], [1.0, 2.0, 1.0, 0.0]]
+    )
+    ng_price(arc, np.array([0.0, 2.0, 2.0, 2.0]), ng_transitions(ng_neighbours(arc, 2)), 2)
