@@ -31,6 +31,15 @@ class MILPParams:
     subtours: str = "gsec"
     """Subtour elimination: "gsec" (iterative generalised SECs) or "mtz" (the weaker MTZ)."""
 
+    route_bound_share: float | None = None
+    """Share of the time left after the warm start given to the route-column LP's bound
+    (`route_bound`) on arc-model missions of at least ``route_bound_sites`` sites, where the
+    arc model's search no longer improves on the warm start. None: 0.5 for MinSum, 0 for
+    MinMax, whose LP lets robots share routes fractionally and stayed at the trivial bound on
+    every 50- and 100-site case while taking HiGHS's time (benchmarks/results/milp.md).
+    0 turns it off."""
+    route_bound_sites: int = 30
+
     @staticmethod
     def from_mapping(options: Mapping[str, Any]) -> MILPParams:
         """Return the params from options, refusing unknown keys (``start_plan`` excepted)."""
@@ -47,4 +56,6 @@ class MILPParams:
             raise ValueError(f"formulation must be auto, routes or arcs, not {params.formulation}")
         if params.subtours not in ("gsec", "mtz"):
             raise ValueError(f"subtours must be gsec or mtz, not {params.subtours}")
+        if params.route_bound_share is not None and not 0.0 <= params.route_bound_share < 1.0:
+            raise ValueError(f"route_bound_share must be in [0, 1), not {params.route_bound_share}")
         return params
