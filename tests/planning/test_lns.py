@@ -136,12 +136,18 @@ def test_a_stop_during_the_search_ends_it_early_with_a_checked_plan():
     problem = random_problem(2, sites=40, tasks=70, robots=6)
     solve(problem, solver="ga-lns", seed=0, options=FAST)  # compile before timing
     stop = threading.Event()
-    timer = threading.Timer(1.0, stop.set)
-    timer.start()
-    try:
-        result, report = solve(problem, solver="ga-lns", seed=0, time_limit=60.0, stop=stop)
-    finally:
-        timer.cancel()
+    ga_share = 1.0 - LNSParams().seconds_share
+
+    def stop_once_the_search_runs(fraction: float, _best: float) -> None:
+        # Progress past the GA's share comes from the search's chunks: stop it there, not
+        # after a wall-clock delay a loaded machine may spend in the GA.
+        if fraction > ga_share:
+            stop.set()
+
+    result, report = solve(
+        problem, solver="ga-lns", seed=0, time_limit=60.0, stop=stop,
+        progress=stop_once_the_search_runs,
+    )  # fmt: skip
     assert report.ok
     assert result.stats["interrupted"] is True
     assert result.stats["lns_iterations"] > 0
