@@ -17,7 +17,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
 
 from uavmrta.costs.contour import FourierContour
 from uavmrta.mission.model import Grid, Site
@@ -32,30 +33,44 @@ def segment_clearance_ok(
     counts as blocked. With ``clearance_m = 0`` the segment may touch a blocked cell's boundary
     but never enter its interior. Sound, and conservative by at most cell_size / 32.
     """
-    a = np.asarray(start, dtype=float)[:2]
-    b = np.asarray(end, dtype=float)[:2]
-    cs = grid.cell_size
-    length = float(np.hypot(*(b - a)))
+    a = np.asarray(start, dtype=float)
+    b = np.asarray(end, dtype=float)
+    blocked = np.ascontiguousarray(grid.blocked)
+    return bool(_segment_clear_kernel(a[0], a[1], b[0], b[1], clearance_m, grid.cell_size, blocked))
+
+
+@njit(cache=True)
+def _segment_clear_kernel(
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    clearance_m: float,
+    cs: float,
+    blocked: NDArray[np.bool_],
+) -> bool:  # pragma: no cover - compiled
+    # `segment_clearance_ok`, compiled (it runs at every transition of a simulated UAV and for
+    # every candidate contour): samples at t = i / k (numpy's linspace), and for each the
+    # cells its square [p - half, p + half]^2 overlaps in their interior; the tiny shrink lets
+    # a square that only touches a cell's edge pass (touching is not entering).
+    ny, nx = blocked.shape
+    length = math.hypot(bx - ax, by - ay)
     step_count = max(1, math.ceil(length / (cs / 16.0)))
     step = length / step_count
     half = clearance_m + step / 2.0
-    t = np.linspace(0.0, 1.0, step_count + 1)
-    pts = a[None, :] + t[:, None] * (b - a)[None, :]
-    # Cells a square [p - half, p + half]^2 overlaps in its interior; the tiny shrink lets a
-    # square that only touches a cell's edge pass (touching is not entering).
     eps = 1e-9 * cs
-    lo = np.floor((pts - half + eps) / cs).astype(int)
-    hi = np.floor((pts + half - eps) / cs).astype(int)
-    if lo.min() < 0 or hi[:, 0].max() >= grid.nx or hi[:, 1].max() >= grid.ny:
-        return False
-    blocked = grid.blocked
-    span = int((hi - lo).max())
-    for dx in range(span + 1):
-        for dy in range(span + 1):
-            x = np.minimum(lo[:, 0] + dx, hi[:, 0])
-            y = np.minimum(lo[:, 1] + dy, hi[:, 1])
-            if blocked[y, x].any():
-                return False
+    inc = 1.0 / step_count
+    for i in range(step_count + 1):
+        t = 1.0 if i == step_count else i * inc
+        px, py = ax + t * (bx - ax), ay + t * (by - ay)
+        lo_x, lo_y = math.floor((px - half + eps) / cs), math.floor((py - half + eps) / cs)
+        hi_x, hi_y = math.floor((px + half - eps) / cs), math.floor((py + half - eps) / cs)
+        if lo_x < 0 or lo_y < 0 or hi_x >= nx or hi_y >= ny:
+            return False
+        for x in range(lo_x, hi_x + 1):
+            for y in range(lo_y, hi_y + 1):
+                if blocked[y, x]:
+                    return False
     return True
 
 

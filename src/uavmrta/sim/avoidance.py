@@ -75,6 +75,11 @@ DEFAULT_SAFETY_DISTANCE_M = 10.0
 #: 5 m saturation distance at kp 1/s: `ControllerGains`), so the goal is reached.
 GOAL_PUSH_M_S = 2.0
 
+#: How much farther than its reach a pair's (or an obstacle's) ENU distance must be for the
+#: field to skip it without the haversine: the ENU and haversine distances of a mission differ
+#: by < 0.5 %, so beyond 1.1 times D-bar (plus an obstacle's radius) the push is exactly zero.
+PLANAR_GATE = 1.1
+
 #: Default V-bar of the repulsion, m/s: twice the 5 m/s cruise speed, so that two UAVs meeting
 #: head-on stop at (2 D-bar / pi) acos(1/2) = 2/3 D-bar rather than at contact.
 DEFAULT_REPULSIVE_SPEED_M_S = 10.0
@@ -336,29 +341,36 @@ def _repulsion_kernel(
     # ``goals`` (N, 3) rather than (0, 3), an obstacle's push less its excess over
     # ``goal_push`` at the goal; an obstacle's push on UAV i without its component along
     # ``axes[i]`` (a unit vector, or zero: none).
+    # Each pair and each (UAV, obstacle) is first gated on its ENU distance: beyond
+    # `PLANAR_GATE` times its reach the haversine of eq. 15 cannot bring it inside (the two
+    # differ by < 0.5 % over a mission), so the push there is zero and the geodetic fixes,
+    # converted only when needed, cost nothing for UAVs far from everything.
     n = p.shape[0]
     relative = goals.shape[0] > 0
     lat, lon, alt = np.empty(n), np.empty(n), np.empty(n)
     g_lat, g_lon = np.empty(n), np.empty(n)
-    for i in range(n):
-        lat[i], lon[i], alt[i] = enu_to_geodetic_kernel(
-            p[i, 0], p[i, 1], p[i, 2], lat0_deg, lon0_deg, alt0_m
-        )
-        if relative:
-            g_lat[i], g_lon[i], _ = enu_to_geodetic_kernel(
-                goals[i, 0], goals[i, 1], goals[i, 2], lat0_deg, lon0_deg, alt0_m
-            )
+    fixed = np.zeros(n, dtype=np.bool_)
+    goal_fixed = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         if not act[i]:
             continue
         for j in range(n):
             if j == i or not act[j]:
                 continue
+            dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+            reach = PLANAR_GATE * d_bar[j]
+            if dx * dx + dy * dy + dz * dz >= reach * reach:
+                continue
+            for k in (i, j):
+                if not fixed[k]:
+                    lat[k], lon[k], alt[k] = enu_to_geodetic_kernel(
+                        p[k, 0], p[k, 1], p[k, 2], lat0_deg, lon0_deg, alt0_m
+                    )
+                    fixed[k] = True
             d = math.hypot(haversine_kernel(lat[i], lon[i], lat[j], lon[j]), alt[j] - alt[i])
             mag = _magnitude(d, d_bar[j], v_bar[j])
             if mag == 0.0:
                 continue
-            dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
             norm = math.sqrt(dx * dx + dy * dy + dz * dz)
             if norm > 1e-9:
                 out[i, 0] += mag * dx / norm
@@ -373,14 +385,27 @@ def _repulsion_kernel(
         for i in range(n):
             if not act[i]:
                 continue
+            dx, dy = p[i, 0] - obs[m, 0], p[i, 1] - obs[m, 1]
+            reach = PLANAR_GATE * (obs[m, 2] + d_bar[i])
+            if dx * dx + dy * dy >= reach * reach:
+                continue
+            if not fixed[i]:
+                lat[i], lon[i], alt[i] = enu_to_geodetic_kernel(
+                    p[i, 0], p[i, 1], p[i, 2], lat0_deg, lon0_deg, alt0_m
+                )
+                fixed[i] = True
             edge = max(haversine_kernel(lat[i], lon[i], o_lat, o_lon) - obs[m, 2], 0.0)
             mag = _magnitude(edge, d_bar[i], v_bar[i])
             if mag > 0.0 and relative:
+                if not goal_fixed[i]:
+                    g_lat[i], g_lon[i], _ = enu_to_geodetic_kernel(
+                        goals[i, 0], goals[i, 1], goals[i, 2], lat0_deg, lon0_deg, alt0_m
+                    )
+                    goal_fixed[i] = True
                 goal_edge = max(haversine_kernel(g_lat[i], g_lon[i], o_lat, o_lon) - obs[m, 2], 0.0)
                 mag -= max(_magnitude(goal_edge, d_bar[i], v_bar[i]) - goal_push, 0.0)
             if mag <= 0.0:
                 continue
-            dx, dy = p[i, 0] - obs[m, 0], p[i, 1] - obs[m, 1]
             norm = math.hypot(dx, dy)
             if norm > 1e-9:
                 vx, vy = mag * dx / norm, mag * dy / norm

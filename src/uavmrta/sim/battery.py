@@ -86,7 +86,18 @@ class Battery:
     @property
     def soc_percent(self) -> FloatArray:
         """Return the state of charge, % of capacity, (N,), in [0, 100]."""
-        return 100.0 * self.remaining_wh / self.capacity_wh
+        return self.soc_percent_at(self.energy_used_j)
+
+    def soc_percent_at(self, energy_used_j: FloatArray) -> FloatArray:
+        """Return the state of charge, %, had the packs drawn ``energy_used_j`` (J, (..., N)):
+        the flight loop's samples, taken between two calls from Python."""
+        remaining_wh = np.maximum(self._initial_wh - energy_used_j / _J_PER_WH, 0.0)
+        return np.asarray(100.0 * remaining_wh / self.capacity_wh)
+
+    @property
+    def initial_wh(self) -> FloatArray:
+        """Return each pack's energy at the start, Wh (less what `drain` took), (N,)."""
+        return self._initial_wh
 
     @property
     def depleted(self) -> BoolArray:

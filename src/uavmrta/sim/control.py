@@ -197,6 +197,20 @@ class CascadedController:
         self._pos_integral[m] = 0.0
         self._vel_integral[m] = 0.0
 
+    def packed_gains(self) -> FloatArray:
+        """Return the gains as the flat array the compiled loops read (`cascade_uav`)."""
+        if self._packed[0] is not self.gains:
+            self._packed = (self.gains, _pack(self.gains))
+        return self._packed[1]
+
+    def loop_state(self, velocity: FloatArray) -> tuple[FloatArray, ...]:
+        """Return the arrays the controller keeps from step to step, (N, 3) each: position
+        and velocity integrals, filtered acceleration, previous velocity (set to the measured
+        ``velocity``, m/s, before the first step), for a compiled loop to update in place."""
+        if self._prev_velocity is None:
+            self._prev_velocity = np.array(velocity, dtype=float).reshape(self.n, 3)
+        return self._pos_integral, self._vel_integral, self._accel_filtered, self._prev_velocity
+
     def update(
         self,
         position: ArrayLike,
@@ -459,54 +473,82 @@ def _cascade(
 ) -> None:  # pragma: no cover - compiled
     # `CascadedController.update` for each UAV; the integrators and filters are updated in
     # place. Its docstring and `_integrate`'s comments say why each step is there.
+    for i in range(p.shape[0]):
+        cascade_uav(
+            i, p, v, yaw, target, offset, dt, k, pos_integral, vel_integral, accel_filtered,
+            prev_velocity, roll, pitch, az, v_pos, v_sp,
+        )  # fmt: skip
+
+
+@njit(cache=True)
+def cascade_uav(
+    i: int,
+    p: FloatArray,
+    v: FloatArray,
+    yaw: FloatArray,
+    target: FloatArray,
+    offset: FloatArray,
+    dt: float,
+    k: FloatArray,
+    pos_integral: FloatArray,
+    vel_integral: FloatArray,
+    accel_filtered: FloatArray,
+    prev_velocity: FloatArray,
+    roll: FloatArray,
+    pitch: FloatArray,
+    az: FloatArray,
+    v_pos: FloatArray,
+    v_sp: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """`_cascade` for UAV i (row i of every array) with the packed gains ``k`` (`_pack`):
+    the compiled flight loop (`sim.flight_loop`) runs it with each UAV's own gains."""
     pkp_xy, pki_xy, pkd_xy, pkp_z, pki_z, pkd_z = k[0], k[1], k[2], k[3], k[4], k[5]
     vkp_xy, vki_xy, vkd_xy, vkp_z, vki_z, vkd_z = k[6], k[7], k[8], k[9], k[10], k[11]
     vmax_xy, dsat_xy, vmax_z, dsat_z = k[12], k[13], k[14], k[15]
     verr_xy, verr_z, max_pitch, max_roll, max_az = k[16], k[17], k[18], k[19], k[20]
     filt = 1.0 - math.exp(-dt / k[21])
     frac = k[22]
-    for i in range(p.shape[0]):
-        # Outer loop: V = f(sum_j kp_j eps_pj, V-bar, D-bar, 0), derivative = -velocity.
-        e0, e1, e2 = target[i, 0] - p[i, 0], target[i, 1] - p[i, 1], target[i, 2] - p[i, 2]
-        u0 = pkp_xy * e0 + pki_xy * pos_integral[i, 0] + pkd_xy * -v[i, 0]
-        u1 = pkp_xy * e1 + pki_xy * pos_integral[i, 1] + pkd_xy * -v[i, 1]
-        u2 = pkp_z * e2 + pki_z * pos_integral[i, 2] + pkd_z * -v[i, 2]
-        norm = math.sqrt(u0 * u0 + u1 * u1)
-        scale = min(1.0, dsat_xy / max(norm, 1e-12)) * (vmax_xy / dsat_xy)
-        v_pos[i, 0], v_pos[i, 1] = u0 * scale, u1 * scale
-        v_pos[i, 2] = vmax_z * _clip1(u2 / dsat_z)
-        if norm < dsat_xy:
-            pos_integral[i, 0] += e0 * dt
-            pos_integral[i, 1] += e1 * dt
-        if abs(u2) < dsat_z:
-            pos_integral[i, 2] += e2 * dt
-        _clamp_integral(pos_integral, i, pki_xy, pki_z, dsat_xy, dsat_z, frac)
+    # Outer loop: V = f(sum_j kp_j eps_pj, V-bar, D-bar, 0), derivative = -velocity.
+    e0, e1, e2 = target[i, 0] - p[i, 0], target[i, 1] - p[i, 1], target[i, 2] - p[i, 2]
+    u0 = pkp_xy * e0 + pki_xy * pos_integral[i, 0] + pkd_xy * -v[i, 0]
+    u1 = pkp_xy * e1 + pki_xy * pos_integral[i, 1] + pkd_xy * -v[i, 1]
+    u2 = pkp_z * e2 + pki_z * pos_integral[i, 2] + pkd_z * -v[i, 2]
+    norm = math.sqrt(u0 * u0 + u1 * u1)
+    scale = min(1.0, dsat_xy / max(norm, 1e-12)) * (vmax_xy / dsat_xy)
+    v_pos[i, 0], v_pos[i, 1] = u0 * scale, u1 * scale
+    v_pos[i, 2] = vmax_z * _clip1(u2 / dsat_z)
+    if norm < dsat_xy:
+        pos_integral[i, 0] += e0 * dt
+        pos_integral[i, 1] += e1 * dt
+    if abs(u2) < dsat_z:
+        pos_integral[i, 2] += e2 * dt
+    _clamp_integral(pos_integral, i, pki_xy, pki_z, dsat_xy, dsat_z, frac)
 
-        s0, s1 = v_pos[i, 0] + offset[i, 0], v_pos[i, 1] + offset[i, 1]
-        s2 = v_pos[i, 2] + offset[i, 2]
-        norm = math.sqrt(s0 * s0 + s1 * s1)
-        scale = min(1.0, vmax_xy / max(norm, 1e-12))
-        v_sp[i, 0], v_sp[i, 1] = s0 * scale, s1 * scale
-        v_sp[i, 2] = min(max(s2, -vmax_z), vmax_z)
+    s0, s1 = v_pos[i, 0] + offset[i, 0], v_pos[i, 1] + offset[i, 1]
+    s2 = v_pos[i, 2] + offset[i, 2]
+    norm = math.sqrt(s0 * s0 + s1 * s1)
+    scale = min(1.0, vmax_xy / max(norm, 1e-12))
+    v_sp[i, 0], v_sp[i, 1] = s0 * scale, s1 * scale
+    v_sp[i, 2] = min(max(s2, -vmax_z), vmax_z)
 
-        # Inner loop on the error in the heading frame; derivative on the filtered acceleration.
-        for j in range(3):
-            a_raw = (v[i, j] - prev_velocity[i, j]) / dt
-            prev_velocity[i, j] = v[i, j]
-            accel_filtered[i, j] += filt * (a_raw - accel_filtered[i, j])
-        e0, e1, e2 = v_sp[i, 0] - v[i, 0], v_sp[i, 1] - v[i, 1], v_sp[i, 2] - v[i, 2]
-        u0 = vkp_xy * e0 + vki_xy * vel_integral[i, 0] + vkd_xy * -accel_filtered[i, 0]
-        u1 = vkp_xy * e1 + vki_xy * vel_integral[i, 1] + vkd_xy * -accel_filtered[i, 1]
-        u2 = vkp_z * e2 + vki_z * vel_integral[i, 2] + vkd_z * -accel_filtered[i, 2]
-        cy, sy = math.cos(yaw[i]), math.sin(yaw[i])
-        u_fwd = cy * u0 + sy * u1
-        u_left = -sy * u0 + cy * u1
-        pitch[i] = max_pitch * _clip1(u_fwd / verr_xy)
-        roll[i] = -(max_roll * _clip1(u_left / verr_xy))
-        az[i] = max_az * _clip1(u2 / verr_z)
-        if max(abs(u_fwd), abs(u_left)) < verr_xy:
-            vel_integral[i, 0] += e0 * dt
-            vel_integral[i, 1] += e1 * dt
-        if abs(u2) < verr_z:
-            vel_integral[i, 2] += e2 * dt
-        _clamp_integral(vel_integral, i, vki_xy, vki_z, verr_xy, verr_z, frac)
+    # Inner loop on the error in the heading frame; derivative on the filtered acceleration.
+    for j in range(3):
+        a_raw = (v[i, j] - prev_velocity[i, j]) / dt
+        prev_velocity[i, j] = v[i, j]
+        accel_filtered[i, j] += filt * (a_raw - accel_filtered[i, j])
+    e0, e1, e2 = v_sp[i, 0] - v[i, 0], v_sp[i, 1] - v[i, 1], v_sp[i, 2] - v[i, 2]
+    u0 = vkp_xy * e0 + vki_xy * vel_integral[i, 0] + vkd_xy * -accel_filtered[i, 0]
+    u1 = vkp_xy * e1 + vki_xy * vel_integral[i, 1] + vkd_xy * -accel_filtered[i, 1]
+    u2 = vkp_z * e2 + vki_z * vel_integral[i, 2] + vkd_z * -accel_filtered[i, 2]
+    cy, sy = math.cos(yaw[i]), math.sin(yaw[i])
+    u_fwd = cy * u0 + sy * u1
+    u_left = -sy * u0 + cy * u1
+    pitch[i] = max_pitch * _clip1(u_fwd / verr_xy)
+    roll[i] = -(max_roll * _clip1(u_left / verr_xy))
+    az[i] = max_az * _clip1(u2 / verr_z)
+    if max(abs(u_fwd), abs(u_left)) < verr_xy:
+        vel_integral[i, 0] += e0 * dt
+        vel_integral[i, 1] += e1 * dt
+    if abs(u2) < verr_z:
+        vel_integral[i, 2] += e2 * dt
+    _clamp_integral(vel_integral, i, vki_xy, vki_z, verr_xy, verr_z, frac)

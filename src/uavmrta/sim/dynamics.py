@@ -246,6 +246,43 @@ class GpsNoiseParams:
         return cls((0.0, 0.0, 0.0), 60.0, (0.0, 0.0, 0.0), 0.0)
 
 
+class NormalDraws:
+    """Standard normal draws of one generator, in its order, with a block drawn ahead.
+
+    Every random draw of the dynamics (gusts, GPS bias and noise) is a standard normal of one
+    generator. The compiled flight loop (`sim.flight_loop`) takes a block of them for many
+    steps at once and gives back those it did not use; the next draws, by the loop or by a
+    step in Python, start with those. So a flight takes the same numbers in the same order
+    whichever way its steps run, and stays the same for a seed.
+    """
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        """Draw from ``rng``."""
+        self.rng = rng
+        self._ahead: FloatArray = np.zeros(0)
+
+    def standard_normal(self, shape: int | tuple[int, ...]) -> FloatArray:
+        """Return the next standard normal draws, in an array of ``shape``."""
+        if not self._ahead.size:
+            return self.rng.standard_normal(shape)
+        return self.take(int(np.prod(shape))).reshape(shape)
+
+    def take(self, count: int) -> FloatArray:
+        """Return the next ``count`` draws, (count,)."""
+        ahead = self._ahead
+        if ahead.size >= count:
+            self._ahead = ahead[count:]
+            return ahead[:count]
+        fresh = self.rng.standard_normal(count - ahead.size)
+        self._ahead = np.zeros(0)
+        return np.concatenate([ahead, fresh]) if ahead.size else fresh
+
+    def give_back(self, unused: FloatArray) -> None:
+        """Put back draws taken but not used (the tail of a `take`), to come next."""
+        if unused.size:
+            self._ahead = np.concatenate([unused.ravel(), self._ahead])
+
+
 class GaussMarkov:
     """A vector of independent first-order Gauss-Markov processes, exactly discretised.
 
@@ -259,7 +296,7 @@ class GaussMarkov:
         shape: tuple[int, ...],
         sigma: ArrayLike,
         time_constant_s: ArrayLike,
-        rng: np.random.Generator,
+        rng: np.random.Generator | NormalDraws,
     ) -> None:
         """Create the processes.
 
@@ -274,18 +311,24 @@ class GaussMarkov:
         self._rng = rng
         self.value: FloatArray = self._sigma * rng.standard_normal(shape)
 
+    def factors(self, dt: float) -> tuple[FloatArray, FloatArray]:
+        """Return (a, c) of the step x_{k+1} = a x_k + c w_k for a step of ``dt`` s: a =
+        exp(-dt / tau), c = sigma sqrt(1 - a^2); the compiled flight loop steps with them."""
+        a = np.exp(-dt / self._tau)
+        return a, self._sigma * np.sqrt(1.0 - a * a)
+
     def update(self, dt: float) -> FloatArray:
         """Advance by ``dt`` seconds and return the new value (same unit as sigma)."""
-        a = np.exp(-dt / self._tau)
+        a, c = self.factors(dt)
         noise = self._rng.standard_normal(self.value.shape)
-        self.value = a * self.value + self._sigma * np.sqrt(1.0 - a * a) * noise
+        self.value = a * self.value + c * noise
         return self.value
 
 
 class GustWind:
     """Wind seen by N UAVs: a steady vector plus independent Gauss-Markov gusts."""
 
-    def __init__(self, n: int, params: GustParams, rng: np.random.Generator) -> None:
+    def __init__(self, n: int, params: GustParams, rng: np.random.Generator | NormalDraws) -> None:
         """Create the wind for ``n`` UAVs; ``rng`` drives the gusts."""
         self._mean = np.broadcast_to(np.asarray(params.mean_wind_enu_m_s, dtype=float), (n, 3))
         self._gust = GaussMarkov((n, 3), params.sigma_m_s, params.time_constant_s, rng)
@@ -308,8 +351,8 @@ class GpsSensor:
         self,
         n: int,
         params: GpsNoiseParams,
-        rng: np.random.Generator,
-        shared_rng: np.random.Generator | None = None,
+        rng: np.random.Generator | NormalDraws,
+        shared_rng: np.random.Generator | NormalDraws | None = None,
     ) -> None:
         """Create the sensor for ``n`` UAVs; ``rng`` drives the noise.
 
@@ -341,6 +384,26 @@ class GpsSensor:
         measured_p = position + bias + self._white * self._rng.standard_normal(shape)
         measured_v = velocity + self._params.velocity_sigma_m_s * self._rng.standard_normal(shape)
         return measured_p, measured_v
+
+
+@dataclass(frozen=True)
+class NoiseProcesses:
+    """The random processes of a `MultirotorDynamics`, as its compiled loop steps them.
+
+    Attributes:
+        mean_wind: the steady wind, ENU m/s, (N, 3).
+        gust: the gusts, m/s, (N, 3).
+        shared_bias, own_bias: the GPS bias common to all UAVs, (1, 3), and each UAV's, (N, 3), m.
+        white_sigma_m: the GPS white position noise per ENU axis, m, (3,).
+        velocity_sigma_m_s: the GPS white velocity noise, m/s.
+    """
+
+    mean_wind: FloatArray
+    gust: GaussMarkov
+    shared_bias: GaussMarkov
+    own_bias: GaussMarkov
+    white_sigma_m: FloatArray
+    velocity_sigma_m_s: float
 
 
 @dataclass(frozen=True)
@@ -415,8 +478,11 @@ class MultirotorDynamics:
         self.attitude[:, 2] = wrap_angle(np.broadcast_to(np.asarray(initial_yaw_rad, float), (n,)))
         self.specific_thrust: FloatArray = np.full(n, STANDARD_GRAVITY_M_S2)
         self.landed: BoolArray = p[:, 2] <= 0.0
-        self._wind = GustWind(n, wind if wind is not None else GustParams(), rng)
-        self._gps = GpsSensor(n, gps if gps is not None else GpsNoiseParams(), rng, gps_shared_rng)
+        self.draws = NormalDraws(rng)
+        self._wind = GustWind(n, wind if wind is not None else GustParams(), self.draws)
+        self._gps = GpsSensor(
+            n, gps if gps is not None else GpsNoiseParams(), self.draws, gps_shared_rng
+        )
         self.measured_position, self.measured_velocity = self._gps.update(
             self.position, self.velocity, 0.0
         )
@@ -455,15 +521,40 @@ class MultirotorDynamics:
             self.landed,
         )
 
-        # Time from a step count, not a running sum, so that 0.02 s steps give t = k * 0.02.
-        if dt != self._step_dt:
-            self._time_base_s, self._step_dt, self._steps = self.time_s, dt, 0
-        self._steps += 1
-        self.time_s = self._time_base_s + self._steps * dt
+        self.advance_clock(1, dt)
         self.measured_position, self.measured_velocity = self._gps.update(
             self.position, self.velocity, dt
         )
         return self.state()
+
+    @property
+    def airframe_constants(self) -> FloatArray:
+        """Return the step kernel's airframe constants, a row per UAV (`_airframe_constants`)."""
+        return self._constants
+
+    def advance_clock(self, steps: int, dt: float) -> None:
+        """Move ``time_s`` on by ``steps`` steps of ``dt`` s (the compiled loop's steps too)."""
+        # Time from a step count, not a running sum, so that 0.02 s steps give t = k * 0.02.
+        if dt != self._step_dt:
+            self._time_base_s, self._step_dt, self._steps = self.time_s, dt, 0
+        self._steps += steps
+        self.time_s = self._time_base_s + self._steps * dt
+
+    def noise_processes(self) -> NoiseProcesses | None:
+        """Return the wind and GPS processes for the compiled flight loop, None when their
+        draws do not all come from ``draws`` (a GPS bias shared with other cores)."""
+        wind, gps = self._wind, self._gps
+        shared = gps._shared_bias
+        if shared._rng is not self.draws:
+            return None
+        return NoiseProcesses(
+            wind._mean,
+            wind._gust,
+            shared,
+            gps._own_bias,
+            gps._white,
+            gps._params.velocity_sigma_m_s,
+        )
 
     def state(self) -> FlightState:
         """Return a snapshot (copies) of the current state."""

@@ -21,12 +21,11 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from uavmrta.costs.clearance import inspection_contour
@@ -38,6 +37,7 @@ from uavmrta.mission.geo import GeoOrigin
 from uavmrta.mission.model import Mission
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.avoidance import (
+    PLANAR_GATE,
     clip_push_to_free,
     inside_another_sphere,
     repulsive_velocity,
@@ -52,6 +52,15 @@ from uavmrta.sim.flight_logs import (
     round_time,
     timeseries_from_samples,
 )
+from uavmrta.sim.flight_loop import (
+    STOP_DEPLETED,
+    STOP_TRANSITION,
+    advance_steps,
+    any_pair_within,
+    count_blocked,
+    draws_per_step,
+    min_separation,
+)
 from uavmrta.sim.mission_state import ExitStatus, MissionState, Phase
 from uavmrta.sim.params import SimulationParams
 from uavmrta.sim.reallocation import MESH_LOSS, EventRunner, Replan
@@ -65,6 +74,10 @@ from uavmrta.sim.site_holds import update_holds, yield_sites
 FloatArray = NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
+
+#: Most standard normals `FlightCore.advance` draws ahead per compiled call (those unused go
+#: back): 64 k draws, 512 kB, some 1 300 steps of 4 UAVs or 50 of 100.
+_DRAWS_PER_CALL = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -275,7 +288,9 @@ class FlightCore:
             # keeps the compiled kernel: `repulsive_velocity_geodetic` is the same field in numpy.
             both = np.concatenate([mp, neighbours.position_enu])
             both_active = np.concatenate([active, neighbours.active])
-            if obstacles.size or _any_pair_within(both, both_active, 1.1 * p.safety_distance_m):
+            if obstacles.size or any_pair_within(
+                both, both_active, PLANAR_GATE * p.safety_distance_m
+            ):
                 heard = len(neighbours.active)
                 push = repulsive_velocity(
                     both, origin, p.safety_distance_m, p.repulsive_speed_m_s, obstacles,
@@ -283,7 +298,7 @@ class FlightCore:
                     np.concatenate([ms.segment, np.full((heard, 4), np.nan)]), self._clear,
                 )[:n]  # fmt: skip
                 offset = offset + self._clipped(mp, push)
-        elif obstacles.size or _any_pair_within(mp, active, 1.1 * p.safety_distance_m):
+        elif obstacles.size or any_pair_within(mp, active, PLANAR_GATE * p.safety_distance_m):
             # The field is zero unless some pair is inside D-bar; the 10 % margin covers the
             # haversine-vs-ENU difference (< 0.5 %), so skipping the geodetic conversion is exact.
             push = repulsive_velocity(
@@ -327,19 +342,38 @@ class FlightCore:
 
         pos = state.position
         if n > 1:
-            self.min_separation_m = min(self.min_separation_m, _min_separation(pos, state.landed))
+            self.min_separation_m = min(self.min_separation_m, min_separation(pos, state.landed))
         cell_size = self.mission.grid.cell_size
-        _count_blocked(pos, self._blocked, cell_size, self.incursion_steps)
-        _count_blocked(dyn.measured_position, self._blocked, cell_size, self.fix_incursion_steps)
-        depleted = battery.depleted
-        if depleted.any():
-            for k in np.flatnonzero(depleted).tolist():
-                if ms.phase[k] != Phase.DONE:
-                    ms.end(k, ExitStatus.BATTERY_DEPLETED, self.t_s)
-                    robot = self.routes[k].robot_id
-                    logger.warning("%s: battery depleted at t = %.1f s", robot, ms.end_t[k])
+        count_blocked(pos, self._blocked, cell_size, self.incursion_steps)
+        count_blocked(dyn.measured_position, self._blocked, cell_size, self.fix_incursion_steps)
+        self._end_depleted()
         if self.step_count % self._sample_every == 0:
             self._record_sample()
+
+    def advance(self, max_steps: int) -> int:
+        """Advance every UAV by up to ``max_steps`` steps, fewer if all end their runs first;
+        return the steps taken.
+
+        The same flight as as many `step` calls, to the last bit, without neighbours: the
+        steps between two events of the state machine run in one compiled loop
+        (`sim.flight_loop`), and Python only for the step of a transition and a battery
+        running out.
+        """
+        taken = 0
+        fused = self.dynamics.noise_processes() is not None
+        while taken < max_steps and not self.all_done:
+            if not fused:
+                self.step()
+                taken += 1
+                continue
+            steps, why = self._advance_fused(max_steps - taken)
+            taken += steps
+            if why == STOP_TRANSITION:
+                self.step()
+                taken += 1
+            elif why == STOP_DEPLETED:
+                self._end_depleted()
+        return taken
 
     def finish(self, status: ExitStatus = ExitStatus.TIMEOUT) -> None:
         """End the run now: a last sample, and ``status`` (the time limit's "timeout", or
@@ -431,25 +465,157 @@ class FlightCore:
         clip_push_to_free(position, out, self._blocked, self.mission.grid.cell_size, self._clear)
         return out
 
+    def _end_depleted(self) -> None:
+        # End the run of each UAV whose battery has run out (motors off where it is).
+        ms = self.state
+        depleted = self.battery.depleted
+        if depleted.any():
+            for k in np.flatnonzero(depleted).tolist():
+                if ms.phase[k] != Phase.DONE:
+                    ms.end(k, ExitStatus.BATTERY_DEPLETED, self.t_s)
+                    robot = self.routes[k].robot_id
+                    logger.warning("%s: battery depleted at t = %.1f s", robot, ms.end_t[k])
+
+    def _advance_fused(self, max_steps: int) -> tuple[int, int]:
+        # Run `flight_loop.advance_steps` on this core's state for up to ``max_steps`` steps
+        # (fewer: a block of random draws of at most `_DRAWS_PER_CALL`); return (steps taken,
+        # why it stopped). The arrays Python replaces every step are replaced here once, so
+        # that a caller holding one from before keeps its value.
+        dyn, battery, ms, p, n = self.dynamics, self.battery, self.state, self.params, self.n
+        noise = dyn.noise_processes()
+        assert noise is not None
+        per_step = draws_per_step(n)
+        block = max(1, min(max_steps, _DRAWS_PER_CALL // per_step))
+        draws = dyn.draws.take(block * per_step).reshape(block, per_step)
+        dyn.measured_position = dyn.measured_position.copy()
+        dyn.measured_velocity = dyn.measured_velocity.copy()
+        dyn.landed, dyn.specific_thrust = dyn.landed.copy(), dyn.specific_thrust.copy()
+        battery.energy_used_j = battery.energy_used_j.copy()
+        processes = (noise.gust, noise.shared_bias, noise.own_bias)
+        for process in processes:
+            process.value = np.array(process.value, dtype=float)
+        factors = [process.factors(self.dt) for process in processes]
+        gains, loop_state = self._controller_state()
+        separation = np.array([self.min_separation_m])
+        sample_count = block // self._sample_every + 1
+        buffers = (
+            np.zeros(sample_count, dtype=np.int64),
+            np.empty((sample_count, n, 3)),
+            np.empty((sample_count, n, 3)),
+            np.empty((sample_count, n, 3)),
+            np.empty((sample_count, n)),
+        )
+        grid = self.mission.grid
+        steps, written, why = advance_steps(
+            block,
+            self.step_count,
+            self._sample_every,
+            self.dt,
+            (
+                dyn.position, dyn.velocity, dyn.attitude, dyn.measured_position,
+                dyn.measured_velocity, dyn.landed, dyn.specific_thrust, dyn.airframe_constants,
+            ),
+            (
+                draws, np.ascontiguousarray(noise.mean_wind), noise.gust.value, *factors[0],
+                noise.shared_bias.value, *factors[1], noise.own_bias.value, *factors[2],
+                np.ascontiguousarray(noise.white_sigma_m, dtype=float),
+                float(noise.velocity_sigma_m_s),
+            ),
+            (gains, *loop_state),
+            (
+                ms.phase, ms.goal, ms.ref, ms.coefficients, ms.beta, ms.turned, ms.last,
+                ms.has_stop, ms.hold_radius, ms.segment, ms.inspection_speed_m_s,
+            ),
+            np.array(
+                [
+                    p.altitude_tolerance_m, p.waypoint_acceptance_m, p.safety_distance_m,
+                    p.arrival_tolerance_m, p.descent_speed_m_s, p.repulsive_speed_m_s,
+                    self._clear,
+                ]
+            ),
+            (
+                self._obstacles, self._blocked, float(grid.cell_size), self.origin.lat_deg,
+                self.origin.lon_deg, self.origin.alt_m,
+            ),
+            (
+                self._power_model._rows(n), battery.nominal_voltage_v,
+                battery.internal_resistance_ohm, float(battery.efficiency),
+                battery.energy_used_j, battery.initial_wh,
+            ),
+            (self.incursion_steps, self.fix_incursion_steps, separation),
+            buffers,
+        )  # fmt: skip
+        dyn.draws.give_back(draws[steps:])
+        self._store_controller_state(loop_state)
+        dyn.advance_clock(steps, self.dt)
+        self.step_count += steps
+        self.min_separation_m = float(separation[0])
+        for k in range(written):
+            self._append_sample(
+                int(buffers[0][k]) * self.dt, buffers[1][k], buffers[2][k], buffers[3][k],
+                buffers[4][k],
+            )  # fmt: skip
+        return steps, why
+
+    def _controller_state(self) -> tuple[FloatArray, list[FloatArray]]:
+        # Each UAV's packed gains, (N, G), and the controllers' loop state in UAV order: the
+        # controllers' own arrays for one controller, gathered copies for several.
+        mv = self.dynamics.measured_velocity
+        if len(self._controllers) == 1:
+            ctrl = self._controllers[0][1]
+            gains = np.ascontiguousarray(
+                np.broadcast_to(ctrl.packed_gains(), (self.n, ctrl.packed_gains().size))
+            )
+            return gains, list(ctrl.loop_state(mv))
+        gains = np.empty((self.n, self._controllers[0][1].packed_gains().size))
+        full = [np.empty((self.n, 3)) for _ in range(4)]
+        for idx, ctrl in self._controllers:
+            gains[idx] = ctrl.packed_gains()
+            for whole, part in zip(full, ctrl.loop_state(mv[idx]), strict=True):
+                whole[idx] = part
+        return gains, full
+
+    def _store_controller_state(self, full: list[FloatArray]) -> None:
+        # Scatter back what `_controller_state` gathered (one controller: updated in place).
+        if len(self._controllers) == 1:
+            return
+        for idx, ctrl in self._controllers:
+            for whole, part in zip(full, ctrl.loop_state(full[3][idx]), strict=True):
+                part[...] = whole[idx]
+
     def _record_sample(self) -> None:
+        dyn = self.dynamics
+        self._append_sample(
+            self.t_s, dyn.position, dyn.velocity, dyn.attitude, self.battery.energy_used_j
+        )
+
+    def _append_sample(
+        self,
+        t: float,
+        position: FloatArray,
+        velocity: FloatArray,
+        attitude: FloatArray,
+        energy_used_j: FloatArray,
+    ) -> None:
+        # The sample of the state at time ``t`` s (taken now, or by the compiled loop then).
         # The voltage monitor runs at the sample rate on the mean power since the last sample:
         # its time constants (tens of seconds) need no 50 Hz step.
-        dyn, battery, samples = self.dynamics, self.battery, self.samples
-        energy = battery.energy_used_wh.copy()
-        t = self.t_s
+        battery, samples = self.battery, self.samples
+        energy = energy_used_j / 3600.0
+        soc = battery.soc_percent_at(energy_used_j)
         interval = t - samples[-1].t_s if samples else 0.0
         if interval > 0:
             mean_power = (energy - samples[-1].energy_wh) * 3600.0 / interval
-            reported = self.monitor.update(mean_power, battery.soc_percent, interval)
+            reported = self.monitor.update(mean_power, soc, interval)
         else:
-            reported = battery.soc_percent.copy()
+            reported = soc.copy()
         samples.append(
             Sample(
                 t,
-                dyn.position.copy(),
-                np.linalg.norm(dyn.velocity, axis=1),
-                dyn.attitude.copy(),
-                battery.soc_percent.copy(),
+                position.copy(),
+                np.linalg.norm(velocity, axis=1),
+                attitude.copy(),
+                soc.copy(),
                 energy,
                 reported,
                 self.monitor.voltage_v.copy(),
@@ -496,15 +662,59 @@ def simulate(
         max_time_s = default_max_time_s(routes, mission, p)
     core = FlightCore(mission, routes, rng=np.random.default_rng(seed), dt=dt, wind=wind, params=p)
     runner = EventRunner(core, plan, events, replan, seed, mesh_loss) if events else None
-    while not core.all_done and core.t_s < max_time_s - 1e-9:
-        if runner is not None:
-            runner.apply_due()
-        core.step()
+    fly(core, max_time_s, runner)
     core.finish()
     result = core.result(plan, seed)
     if runner is not None:
         runner.complete(result.summary)
     return result
+
+
+def fly(
+    core: FlightCore, max_time_s: float, runner: EventRunner | None = None, *, fused: bool = True
+) -> None:
+    """Fly ``core`` until every UAV has ended its run or the time reaches ``max_time_s``,
+    applying the mission events of ``runner`` at their time.
+
+    A step is taken while its start time is below ``max_time_s`` (less 1 ns), and an event
+    is applied before the first step that starts at or after its time (plus 1 ns). With
+    ``fused`` (the default) the steps between those moments run in `FlightCore.advance`'s
+    compiled loop; without, one `FlightCore.step` at a time: the reference the tests compare
+    it with.
+    """
+    dt = core.dt
+    limit = _first_step(dt, lambda t: not t < max_time_s - 1e-9)
+    while not core.all_done and core.step_count < limit:
+        if runner is not None:
+            runner.apply_due()
+        if not fused:
+            core.step()
+            continue
+        stop = limit
+        if runner is not None:
+            t = core.t_s
+            pending = [e.at_s for e in runner.events if e.at_s > t + 1e-9]
+            if pending:
+                at_s = min(pending)
+                stop = min(stop, _first_step(dt, lambda t, at_s=at_s: at_s <= t + 1e-9))
+        core.advance(stop - core.step_count)
+
+
+def _first_step(dt: float, reached: Callable[[float], bool]) -> int:
+    # The first step count k >= 0 whose start time k * dt (as `FlightCore.t_s` computes it)
+    # passes the monotone test ``reached``, by bisection on the exact expression.
+    if reached(0.0):
+        return 0
+    low, high = 0, 1  # reached(low * dt) is False, reached(high * dt) is True
+    while not reached(high * dt):
+        low, high = high, 2 * high
+    while high - low > 1:
+        middle = (low + high) // 2
+        if reached(middle * dt):
+            high = middle
+        else:
+            low = middle
+    return high
 
 
 def plan_routes(
@@ -547,55 +757,6 @@ def _with_speed(gains: ControllerGains, speed: float) -> ControllerGains:
     from dataclasses import replace
 
     return replace(gains, max_speed_xy_m_s=speed)
-
-
-@njit(cache=True)
-def _any_pair_within(
-    position: FloatArray, active: NDArray[np.bool_], distance_m: float
-) -> bool:  # pragma: no cover - compiled
-    d2_max = distance_m * distance_m
-    n = position.shape[0]
-    for i in range(n):
-        if not active[i]:
-            continue
-        for j in range(i + 1, n):
-            if active[j]:
-                dx = position[i, 0] - position[j, 0]
-                dy = position[i, 1] - position[j, 1]
-                dz = position[i, 2] - position[j, 2]
-                if dx * dx + dy * dy + dz * dz < d2_max:
-                    return True
-    return False
-
-
-@njit(cache=True)
-def _min_separation(position: FloatArray, landed: NDArray[np.bool_]) -> float:  # pragma: no cover
-    # Least 3-D distance between two airborne UAVs, m (inf if fewer than two are airborne).
-    best = math.inf
-    n = position.shape[0]
-    for i in range(n):
-        if landed[i]:
-            continue
-        for j in range(i + 1, n):
-            if not landed[j]:
-                dx = position[i, 0] - position[j, 0]
-                dy = position[i, 1] - position[j, 1]
-                dz = position[i, 2] - position[j, 2]
-                best = min(best, math.sqrt(dx * dx + dy * dy + dz * dz))
-    return best
-
-
-@njit(cache=True)
-def _count_blocked(
-    position: FloatArray, blocked: NDArray[np.bool_], cell_size: float, count: NDArray[np.int64]
-) -> None:  # pragma: no cover - compiled
-    # Add 1 for each position inside a blocked cell or off the grid.
-    ny, nx = blocked.shape
-    for i in range(position.shape[0]):
-        cx = math.floor(position[i, 0] / cell_size)
-        cy = math.floor(position[i, 1] / cell_size)
-        if cx < 0 or cx >= nx or cy < 0 or cy >= ny or blocked[int(cy), int(cx)]:
-            count[i] += 1
 
 
 def _estimated_duration(route: RobotRoute, mission: Mission, p: SimulationParams) -> float:
