@@ -15,6 +15,7 @@ charge at that voltage. About 2 % in hover for the default 3S pack (15 A through
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
@@ -230,14 +231,32 @@ class VoltageMonitor:
         (a fixed point the step size makes exact enough); the polarisation relaxes toward
         R1 I with time constant tau.
         """
-        ocv = self.open_circuit_v(soc_percent)
-        current = np.maximum(np.asarray(power_w, dtype=float), 0.0) / np.maximum(
-            self.voltage_v, 1.0
+        reported, _ = self.update_many(
+            np.asarray(power_w, dtype=float)[None], np.asarray(soc_percent)[None], [dt]
         )
-        decay = np.exp(-dt / self.tau_s)
-        self.polarisation_v = self.polarisation_v * decay + self.r1 * current * (1.0 - decay)
-        self.voltage_v = ocv - self.r0 * current - self.polarisation_v
-        measured = self.voltage_v + self.rng.normal(0.0, self.noise_v, self.voltage_v.shape)
-        compensated = measured + self.r0 * current  # the controller's load compensation
+        return reported[0]
+
+    def update_many(
+        self, power_w: FloatArray, soc_percent: FloatArray, dt: Sequence[float]
+    ) -> tuple[FloatArray, FloatArray]:
+        """Return `update`'s reported charges, %, and the voltages after each, V, (S, N) each,
+        for S updates in turn: ``power_w`` and ``soc_percent`` (S, N), ``dt`` (S,) s.
+
+        The same numbers as S calls of `update` (the noise is drawn in the same order), with
+        the voltage curve read once for all: the batch simulator's compiled loop hands its
+        samples over in blocks.
+        """
+        ocv = self.open_circuit_v(soc_percent)
+        volts = np.empty_like(ocv)
+        compensated = np.empty_like(ocv)
+        noise = self.rng.normal(0.0, self.noise_v, ocv.shape)
+        for k, interval in enumerate(dt):
+            current = np.maximum(power_w[k], 0.0) / np.maximum(self.voltage_v, 1.0)
+            decay = np.exp(-interval / self.tau_s)
+            self.polarisation_v = self.polarisation_v * decay + self.r1 * current * (1.0 - decay)
+            self.voltage_v = ocv[k] - self.r0 * current - self.polarisation_v
+            volts[k] = self.voltage_v
+            # The controller's load compensation on the noisy reading.
+            compensated[k] = (self.voltage_v + noise[k]) + self.r0 * current
         reported = np.interp(compensated / self.cells, LIPO_OCV_V, LIPO_OCV_SOC_PERCENT)
-        return np.asarray(np.clip(reported, 0.0, 100.0), dtype=float)
+        return np.asarray(np.clip(reported, 0.0, 100.0), dtype=float), volts

@@ -9,6 +9,7 @@ step after step, until one of:
 - a UAV's transition is due at the start of the next step (`STOP_TRANSITION`; that step is
   not taken: Python's `FlightCore.step` takes it, transitions and all);
 - a battery has run out at the last step (`STOP_DEPLETED`; Python ends that UAV's run);
+- every UAV has ended its run (`STOP_ALL_DONE`);
 - ``max_steps`` steps are taken (`STOP_BUDGET`: the caller's time limit, its next mission
   event, or the size of the block of random draws).
 
@@ -50,7 +51,7 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 #: Why `advance_steps` returned.
-STOP_BUDGET, STOP_TRANSITION, STOP_DEPLETED = 0, 1, 2
+STOP_BUDGET, STOP_TRANSITION, STOP_DEPLETED, STOP_ALL_DONE = 0, 1, 2, 3
 
 _DONE = 5  # `Phase.DONE`
 _J_PER_WH = 3600.0
@@ -115,6 +116,7 @@ def count_blocked(
 @njit(cache=True)
 def advance_steps(
     max_steps: int,
+    transitioned: bool,
     step_count: int,
     sample_every: int,
     dt: float,
@@ -164,7 +166,11 @@ def advance_steps(
     samples: tuple[NDArray[np.int64], FloatArray, FloatArray, FloatArray, FloatArray],
 ) -> tuple[int, int, int]:  # pragma: no cover - compiled
     """Advance every UAV up to ``max_steps`` steps of ``dt`` s; return (steps taken, samples
-    written, why it stopped: `STOP_BUDGET`, `STOP_TRANSITION` or `STOP_DEPLETED`).
+    written, why it stopped: `STOP_BUDGET`, `STOP_TRANSITION`, `STOP_DEPLETED` or
+    `STOP_ALL_DONE`).
+
+    ``transitioned``: the first step's transitions have been run (in Python, after this loop
+    stopped for them), so its transition test is skipped.
 
     The arguments are `FlightCore`'s state, updated in place (see `FlightCore._advance_fused`
     for what each tuple holds); ``step_count`` is the number of steps before the first one
@@ -212,13 +218,16 @@ def advance_steps(
             active[i] = not (landed[i] or off[i])
             yaw[i] = attitude[i, 2]
             crowded[i] = False
-        _inside_kernel(mp, d_bar, active, crowded)
-        _transition_due(
-            phase, mp, landed, goal, ref, coefficients, beta, turned, last, has_stop,
-            hold_radius, crowded, altitude_tol, waypoint_acc, safety, arrival_tol, due,
-        )  # fmt: skip
-        if due.any():
-            return s, written, STOP_TRANSITION
+        if s > 0 or not transitioned:
+            if off.all():
+                return s, written, STOP_ALL_DONE
+            _inside_kernel(mp, d_bar, active, crowded)
+            _transition_due(
+                phase, mp, landed, goal, ref, coefficients, beta, turned, last, has_stop,
+                hold_radius, crowded, altitude_tol, waypoint_acc, safety, arrival_tol, due,
+            )  # fmt: skip
+            if due.any():
+                return s, written, STOP_TRANSITION
         _setpoints(
             phase, mp, yaw, goal, ref, coefficients, beta, turned, descent, inspection_speed,
             dt, target, yaw_sp, feed_forward,

@@ -216,6 +216,8 @@ class FlightCore:
         self._flags = np.zeros(n, dtype=bool)
         self._target, self._yaw_sp, self._ff = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
         self.step_count = 0
+        self._last_call_steps = 0
+        self._noise_factors: list[tuple[FloatArray, FloatArray]] | None = None
         self._record_sample()
 
     @property
@@ -256,7 +258,7 @@ class FlightCore:
         """
         p, dyn, ms, dt, n = self.params, self.dynamics, self.state, self.dt, self.n
         origin, battery = self.origin, self.battery
-        controllers, flags = self._controllers, self._flags
+        controllers = self._controllers
         target, yaw_sp, feed_forward = self._target, self._yaw_sp, self._ff
         g = STANDARD_GRAVITY_M_S2
         t = self.t_s
@@ -267,16 +269,7 @@ class FlightCore:
             ms.remote_sites = dict(neighbours.sites)
             yield_sites(ms, mp, t, battery.energy_used_wh)
             update_holds(ms, t, battery.energy_used_wh)
-        crowded = self._crowded(mp, ~(dyn.landed | off), neighbours)
-        ms.transitions_due(mp, dyn.landed, flags, crowded)
-        if flags.any():
-            energy_wh = battery.energy_used_wh
-            for i in np.flatnonzero(flags).tolist():
-                landed_i, crowded_i = bool(dyn.landed[i]), bool(crowded[i])
-                if ms.advance(i, mp[i], landed_i, t, float(energy_wh[i]), crowded_i):
-                    for idx, ctrl in controllers:
-                        ctrl.reset(idx == i)
-            update_holds(ms, t, energy_wh)
+        if self._run_transitions(neighbours):
             off = ms.done
         ms.setpoints(mp, yaw, dt, target, yaw_sp, feed_forward)
         active = ~(dyn.landed | off)
@@ -360,20 +353,40 @@ class FlightCore:
         running out.
         """
         taken = 0
-        fused = self.dynamics.noise_processes() is not None
-        while taken < max_steps and not self.all_done:
-            if not fused:
+        if self.dynamics.noise_processes() is None:
+            while taken < max_steps and not self.all_done:
                 self.step()
                 taken += 1
-                continue
-            steps, why = self._advance_fused(max_steps - taken)
+            return taken
+        transitioned = False  # the step at hand has had its transitions: it must be flown
+        while taken < max_steps and (transitioned or not self.all_done):
+            steps, why = self._advance_fused(max_steps - taken, transitioned)
             taken += steps
-            if why == STOP_TRANSITION:
-                self.step()
-                taken += 1
-            elif why == STOP_DEPLETED:
+            transitioned = why == STOP_TRANSITION and self._run_transitions(None, due=True)
+            if why == STOP_DEPLETED:
                 self._end_depleted()
         return taken
+
+    def _run_transitions(self, neighbours: Neighbours | None, *, due: bool = False) -> bool:
+        # The state machine's part of a step, before its set-points: move on each UAV whose
+        # transition is due (`MissionState.advance`), reset its controller if its phase
+        # changed, and update the site holds; return whether some transition was due
+        # (``due``: one is known to be, the compiled loop stopped for it).
+        dyn, ms, battery, flags, t = self.dynamics, self.state, self.battery, self._flags, self.t_s
+        mp = dyn.measured_position
+        crowded = self._crowded(mp, ~(dyn.landed | ms.done), neighbours)
+        ms.transitions_due(mp, dyn.landed, flags, crowded)
+        if not flags.any():
+            assert not due, "the compiled loop and the state machine disagree on a transition"
+            return False
+        energy_wh = battery.energy_used_wh
+        for i in np.flatnonzero(flags).tolist():
+            landed_i, crowded_i = bool(dyn.landed[i]), bool(crowded[i])
+            if ms.advance(i, mp[i], landed_i, t, float(energy_wh[i]), crowded_i):
+                for idx, ctrl in self._controllers:
+                    ctrl.reset(idx == i)
+        update_holds(ms, t, energy_wh)
+        return True
 
     def finish(self, status: ExitStatus = ExitStatus.TIMEOUT) -> None:
         """End the run now: a last sample, and ``status`` (the time limit's "timeout", or
@@ -476,16 +489,20 @@ class FlightCore:
                     robot = self.routes[k].robot_id
                     logger.warning("%s: battery depleted at t = %.1f s", robot, ms.end_t[k])
 
-    def _advance_fused(self, max_steps: int) -> tuple[int, int]:
+    def _advance_fused(self, max_steps: int, transitioned: bool) -> tuple[int, int]:
         # Run `flight_loop.advance_steps` on this core's state for up to ``max_steps`` steps
         # (fewer: a block of random draws of at most `_DRAWS_PER_CALL`); return (steps taken,
-        # why it stopped). The arrays Python replaces every step are replaced here once, so
-        # that a caller holding one from before keeps its value.
+        # why it stopped). ``transitioned``: the first step's transitions have run. The arrays
+        # Python replaces every step are replaced here once, so that a caller holding one from
+        # before keeps its value.
         dyn, battery, ms, p, n = self.dynamics, self.battery, self.state, self.params, self.n
         noise = dyn.noise_processes()
         assert noise is not None
         per_step = draws_per_step(n)
-        block = max(1, min(max_steps, _DRAWS_PER_CALL // per_step))
+        # Draw ahead for twice the last call's steps (most calls end at a transition, and
+        # what is drawn ahead but unused is copied back), within `_DRAWS_PER_CALL`.
+        block = min(max_steps, 2 * self._last_call_steps + 64, _DRAWS_PER_CALL // per_step)
+        block = max(1, block)
         draws = dyn.draws.take(block * per_step).reshape(block, per_step)
         dyn.measured_position = dyn.measured_position.copy()
         dyn.measured_velocity = dyn.measured_velocity.copy()
@@ -494,7 +511,9 @@ class FlightCore:
         processes = (noise.gust, noise.shared_bias, noise.own_bias)
         for process in processes:
             process.value = np.array(process.value, dtype=float)
-        factors = [process.factors(self.dt) for process in processes]
+        if self._noise_factors is None:
+            self._noise_factors = [process.factors(self.dt) for process in processes]
+        factors = self._noise_factors
         gains, loop_state = self._controller_state()
         separation = np.array([self.min_separation_m])
         sample_count = block // self._sample_every + 1
@@ -508,6 +527,7 @@ class FlightCore:
         grid = self.mission.grid
         steps, written, why = advance_steps(
             block,
+            transitioned,
             self.step_count,
             self._sample_every,
             self.dt,
@@ -546,16 +566,45 @@ class FlightCore:
             buffers,
         )  # fmt: skip
         dyn.draws.give_back(draws[steps:])
+        self._last_call_steps = steps
         self._store_controller_state(loop_state)
         dyn.advance_clock(steps, self.dt)
         self.step_count += steps
         self.min_separation_m = float(separation[0])
-        for k in range(written):
-            self._append_sample(
-                int(buffers[0][k]) * self.dt, buffers[1][k], buffers[2][k], buffers[3][k],
-                buffers[4][k],
-            )  # fmt: skip
+        if written:
+            self._append_samples(
+                [int(k) * self.dt for k in buffers[0][:written]],
+                *(buffer[:written] for buffer in buffers[1:]),
+            )
         return steps, why
+
+    def _append_samples(
+        self,
+        t: list[float],
+        position: FloatArray,
+        velocity: FloatArray,
+        attitude: FloatArray,
+        energy_j: FloatArray,
+    ) -> None:
+        # `_record_sample` of the states the compiled loop buffered, (S, N, ...) at times
+        # ``t`` (S,) s after the last sample, the voltage monitor updated once per sample.
+        samples, battery = self.samples, self.battery
+        soc, energy = battery.soc_percent_at(energy_j), energy_j / 3600.0
+        speed = np.linalg.norm(velocity, axis=2)
+        before_t = [samples[-1].t_s, *t[:-1]]
+        before_wh = np.concatenate([samples[-1].energy_wh[None], energy[:-1]])
+        intervals = [b - a for a, b in zip(before_t, t, strict=True)]
+        mean_power = np.stack(
+            [(energy[k] - before_wh[k]) * 3600.0 / dt for k, dt in enumerate(intervals)]
+        )
+        reported, volts = self.monitor.update_many(mean_power, soc, intervals)
+        for k, t_k in enumerate(t):
+            samples.append(
+                Sample(
+                    t_k, position[k], speed[k], attitude[k], soc[k], energy[k], reported[k],
+                    volts[k],
+                )
+            )  # fmt: skip
 
     def _controller_state(self) -> tuple[FloatArray, list[FloatArray]]:
         # Each UAV's packed gains, (N, G), and the controllers' loop state in UAV order: the
@@ -584,25 +633,30 @@ class FlightCore:
                 part[...] = whole[idx]
 
     def _record_sample(self) -> None:
-        dyn = self.dynamics
+        dyn, battery = self.dynamics, self.battery
         self._append_sample(
-            self.t_s, dyn.position, dyn.velocity, dyn.attitude, self.battery.energy_used_j
+            self.t_s,
+            dyn.position,
+            np.linalg.norm(dyn.velocity, axis=1),
+            dyn.attitude,
+            battery.soc_percent,
+            battery.energy_used_wh,
         )
 
     def _append_sample(
         self,
         t: float,
         position: FloatArray,
-        velocity: FloatArray,
+        speed: FloatArray,
         attitude: FloatArray,
-        energy_used_j: FloatArray,
+        soc: FloatArray,
+        energy: FloatArray,
     ) -> None:
-        # The sample of the state at time ``t`` s (taken now, or by the compiled loop then).
+        # The sample of the state at time ``t`` s (taken now, or by the compiled loop then):
+        # positions (m), ground speeds (m/s), attitudes (rad), charge (%), energy used (Wh).
         # The voltage monitor runs at the sample rate on the mean power since the last sample:
         # its time constants (tens of seconds) need no 50 Hz step.
-        battery, samples = self.battery, self.samples
-        energy = energy_used_j / 3600.0
-        soc = battery.soc_percent_at(energy_used_j)
+        samples = self.samples
         interval = t - samples[-1].t_s if samples else 0.0
         if interval > 0:
             mean_power = (energy - samples[-1].energy_wh) * 3600.0 / interval
@@ -613,10 +667,10 @@ class FlightCore:
             Sample(
                 t,
                 position.copy(),
-                np.linalg.norm(velocity, axis=1),
+                speed,
                 attitude.copy(),
                 soc.copy(),
-                energy,
+                energy.copy(),
                 reported,
                 self.monitor.voltage_v.copy(),
             )
