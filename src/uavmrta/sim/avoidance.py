@@ -165,10 +165,12 @@ def repulsive_velocity(
         segments = np.asarray(segments_enu, dtype=float)
         if segments.shape != (n, 4):
             raise ValueError(f"segments_enu must have shape ({n}, 4), got {segments.shape}")
+    act = np.ascontiguousarray(act.reshape(n))
+    start, near = near_candidates(p, act, np.ascontiguousarray(PLANAR_GATE * d_bar))
     _repulsion_kernel(
         p, _obstacle_array(obstacles), origin.lat_deg, origin.lon_deg, origin.alt_m,
-        d_bar, v_bar, act.reshape(n), goals, GOAL_PUSH_M_S,
-        _segment_axes(p, segments, segment_clearance_m), out,
+        d_bar, v_bar, act, goals, GOAL_PUSH_M_S,
+        _segment_axes(p, segments, segment_clearance_m), start, near, out,
     )  # fmt: skip
     return out
 
@@ -222,24 +224,74 @@ def inside_another_sphere(
     d_bar = np.ascontiguousarray(np.broadcast_to(np.asarray(safety_distance_m, dtype=float), (n,)))
     act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
     out = np.zeros(n, dtype=bool)
-    _inside_kernel(p, d_bar, np.ascontiguousarray(act.reshape(n)), out)
+    start, near = near_candidates(p, np.ascontiguousarray(act.reshape(n)), d_bar)
+    _inside_kernel(p, d_bar, start, near, out)
     return out
 
 
 @njit(cache=True)
 def _inside_kernel(
-    p: FloatArray, d_bar: FloatArray, act: NDArray[np.bool_], out: NDArray[np.bool_]
+    p: FloatArray,
+    d_bar: FloatArray,
+    start: NDArray[np.int64],
+    near: NDArray[np.int64],
+    out: NDArray[np.bool_],
 ) -> None:  # pragma: no cover - compiled
+    # ``out[i]``: UAV i is inside the sphere of one of its candidates (`near_candidates` for
+    # reaches of at least ``d_bar``).
+    for i in range(p.shape[0]):
+        for c in range(start[i], start[i + 1]):
+            j = near[c]
+            dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+            if dx * dx + dy * dy + dz * dz < d_bar[j] * d_bar[j]:
+                out[i] = True
+                break
+
+
+@njit(cache=True)
+def near_candidates(
+    p: FloatArray, act: NDArray[np.bool_], reach_m: FloatArray
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:  # pragma: no cover - compiled
+    """Return, for each UAV i, the active UAVs j != i closer than ``reach_m[j]`` (3-D, ENU
+    m) in increasing order, as (start (N + 1,), near): ``near[start[i]:start[i + 1]]``.
+
+    A sweep along east over the active UAVs sorted by it, each looking only as far as the
+    longest reach: O(N log N) for UAVs spread over a mission, instead of the N^2 pairs. The
+    increasing order keeps the field's sums in the order of a loop over every j.
+    """
     n = p.shape[0]
-    for i in range(n):
-        if not act[i]:
-            continue
-        for j in range(n):
-            if j != i and act[j]:
-                dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
-                if dx * dx + dy * dy + dz * dz < d_bar[j] * d_bar[j]:
-                    out[i] = True
+    active = np.flatnonzero(act)
+    order = active[np.argsort(p[active, 0], kind="mergesort")]
+    width = 0.0
+    for i in active:
+        width = max(width, reach_m[i])
+    start = np.zeros(n + 1, dtype=np.int64)
+    for fill in range(2):  # count, then fill
+        near = np.empty(start[n], dtype=np.int64)
+        cursor = start[:n].copy()
+        for a in range(order.size):
+            i = order[a]
+            for b in range(a + 1, order.size):
+                j = order[b]
+                if p[j, 0] - p[i, 0] >= width:
                     break
+                dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 < reach_m[j] * reach_m[j]:
+                    if fill:
+                        near[cursor[i]] = j
+                    cursor[i] += 1
+                if d2 < reach_m[i] * reach_m[i]:
+                    if fill:
+                        near[cursor[j]] = i
+                    cursor[j] += 1
+        if not fill:
+            counts = cursor.copy()
+            for i in range(n):
+                start[i + 1] = start[i] + counts[i]
+    for i in range(n):
+        near[start[i] : start[i + 1]] = np.sort(near[start[i] : start[i + 1]])
+    return start, near
 
 
 def repulsive_velocity_geodetic(
@@ -335,8 +387,11 @@ def _repulsion_kernel(
     goals: FloatArray,
     goal_push: float,
     axes: FloatArray,
+    start: NDArray[np.int64],
+    near: NDArray[np.int64],
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled
+    # ``near[start[i]:start[i + 1]]``: the UAVs that may push UAV i, `near_candidates`.
     # `_repulsion` for ENU positions, fix by fix: the same GPS fixes, eq. 15 and 16; with
     # ``goals`` (N, 3) rather than (0, 3), an obstacle's push less its excess over
     # ``goal_push`` at the goal; an obstacle's push on UAV i without its component along
@@ -354,9 +409,8 @@ def _repulsion_kernel(
     for i in range(n):
         if not act[i]:
             continue
-        for j in range(n):
-            if j == i or not act[j]:
-                continue
+        for c in range(start[i], start[i + 1]):
+            j = near[c]
             dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
             reach = PLANAR_GATE * d_bar[j]
             if dx * dx + dy * dy + dz * dz >= reach * reach:

@@ -41,6 +41,7 @@ from uavmrta.sim.avoidance import (
     _inside_kernel,
     _repulsion_kernel,
     _segment_axes_kernel,
+    near_candidates,
 )
 from uavmrta.sim.battery import _drawn_power
 from uavmrta.sim.control import cascade_uav
@@ -85,18 +86,21 @@ def any_pair_within(
 @njit(cache=True)
 def min_separation(position: FloatArray, landed: BoolArray) -> float:  # pragma: no cover
     """Return the least 3-D distance between two airborne UAVs, m (inf: fewer than two)."""
-    # The square root of the least square is the least root (the rounded root is monotone).
+    # A sweep along east: a pair farther apart in east than the best so far is no closer.
+    # The root of the least square is the least root (the rounded root is monotone).
+    airborne = np.flatnonzero(~landed)
+    order = airborne[np.argsort(position[airborne, 0], kind="mergesort")]
     best = math.inf
-    n = position.shape[0]
-    for i in range(n):
-        if landed[i]:
-            continue
-        for j in range(i + 1, n):
-            if not landed[j]:
-                dx = position[i, 0] - position[j, 0]
-                dy = position[i, 1] - position[j, 1]
-                dz = position[i, 2] - position[j, 2]
-                best = min(best, dx * dx + dy * dy + dz * dz)
+    for a in range(order.size):
+        i = order[a]
+        for b in range(a + 1, order.size):
+            j = order[b]
+            dx = position[i, 0] - position[j, 0]
+            if dx * dx >= best:
+                break
+            dy = position[i, 1] - position[j, 1]
+            dz = position[i, 2] - position[j, 2]
+            best = min(best, dx * dx + dy * dy + dz * dz)
     return math.sqrt(best)
 
 
@@ -197,6 +201,7 @@ def advance_steps(
     g = STANDARD_GRAVITY_M_S2
     n = phase.size
     d_bar = np.full(n, safety)
+    reach = np.full(n, PLANAR_GATE * safety)  # the field's gate (`avoidance.PLANAR_GATE`)
     v_bar = np.full(n, repulsive_speed)
     off = np.empty(n, dtype=np.bool_)
     active = np.empty(n, dtype=np.bool_)
@@ -218,10 +223,11 @@ def advance_steps(
             active[i] = not (landed[i] or off[i])
             yaw[i] = attitude[i, 2]
             crowded[i] = False
+        start, near = near_candidates(mp, active, reach)
         if s > 0 or not transitioned:
             if off.all():
                 return s, written, STOP_ALL_DONE
-            _inside_kernel(mp, d_bar, active, crowded)
+            _inside_kernel(mp, d_bar, start, near, crowded)
             _transition_due(
                 phase, mp, landed, goal, ref, coefficients, beta, turned, last, has_stop,
                 hold_radius, crowded, altitude_tol, waypoint_acc, safety, arrival_tol, due,
@@ -233,13 +239,13 @@ def advance_steps(
             dt, target, yaw_sp, feed_forward,
         )  # fmt: skip
         offset[:] = feed_forward
-        if obstacles.shape[0] > 0 or any_pair_within(mp, active, PLANAR_GATE * safety):
+        if obstacles.shape[0] > 0 or near.size > 0:
             axes[:] = 0.0
             push[:] = 0.0
             _segment_axes_kernel(mp, segment, clearance, axes)
             _repulsion_kernel(
                 mp, obstacles, lat0, lon0, alt0, d_bar, v_bar, active, target, GOAL_PUSH_M_S,
-                axes, push,
+                axes, start, near, push,
             )  # fmt: skip
             _clip_push_kernel(mp, push, blocked, cell_size, clearance)
             for i in range(n):

@@ -184,11 +184,16 @@ class MissionState:
         (here, or flown elsewhere and heard: `remote_sites`)."""
         if site_index in self.remote_sites:
             return True
-        phase, leg = self.phase.tolist(), self.leg
-        return any(
-            j != i and phase[j] in _AT_SITE and self.routes[j].stops[leg[j]][0] == site_index
-            for j in range(self.n)
-        )
+        return any(j != i for j in self.site_holders().get(site_index, ()))
+
+    def site_holders(self) -> dict[int, list[int]]:
+        """Return the UAVs here that approach or inspect each site: site index -> UAVs."""
+        holders: dict[int, list[int]] = {}
+        phase, leg, routes = self.phase.tolist(), self.leg, self.routes
+        for j in range(self.n):
+            if phase[j] in _AT_SITE:
+                holders.setdefault(routes[j].stops[leg[j]][0], []).append(j)
+        return holders
 
     @property
     def done(self) -> NDArray[np.bool_]:

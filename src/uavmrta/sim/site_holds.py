@@ -26,6 +26,8 @@ FloatArray = NDArray[np.float64]
 
 logger = logging.getLogger(__name__)
 
+_TRANSIT = int(Phase.TRANSIT)  # a plain int: compared for every UAV at every transition
+
 
 def hold_distance(contour: FourierContour, safety_distance_m: float) -> float:
     """Return how far from a contour's reference point a UAV waits for its site, m: the
@@ -48,12 +50,15 @@ def update_holds(state: MissionState, t: float, energy_wh: FloatArray) -> None:
         energy_wh: the energy each UAV has used so far, Wh, (N,).
     """
     safety = state.params.safety_distance_m
+    # Who holds each site, once: a release changes no holder (a UAV in TRANSIT holds none).
+    holders, remote = state.site_holders(), state.remote_sites
+    phase = state.phase.tolist()
     for i, route in enumerate(state.routes):
         state.hold_radius[i] = 0.0
-        if state.phase[i] != Phase.TRANSIT or state.leg[i] >= len(route.stops):
+        if phase[i] != _TRANSIT or state.leg[i] >= len(route.stops):
             continue
         site_index = route.stops[state.leg[i]][0]
-        busy = state.site_busy(i, site_index)
+        busy = site_index in remote or any(j != i for j in holders.get(site_index, ()))
         if state.holding[i] and not busy:
             state.release(i, t, float(energy_wh[i]))
         elif busy:
