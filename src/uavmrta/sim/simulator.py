@@ -724,26 +724,19 @@ def simulate(
     return result
 
 
-def fly(
-    core: FlightCore, max_time_s: float, runner: EventRunner | None = None, *, fused: bool = True
-) -> None:
+def fly(core: FlightCore, max_time_s: float, runner: EventRunner | None = None) -> None:
     """Fly ``core`` until every UAV has ended its run or the time reaches ``max_time_s``,
     applying the mission events of ``runner`` at their time.
 
     A step is taken while its start time is below ``max_time_s`` (less 1 ns), and an event
-    is applied before the first step that starts at or after its time (plus 1 ns). With
-    ``fused`` (the default) the steps between those moments run in `FlightCore.advance`'s
-    compiled loop; without, one `FlightCore.step` at a time: the reference the tests compare
-    it with.
+    is applied before the first step that starts at or after its time (plus 1 ns); the steps
+    between those moments run in `FlightCore.advance`'s compiled loop.
     """
     dt = core.dt
     limit = _first_step(dt, lambda t: not t < max_time_s - 1e-9)
     while not core.all_done and core.step_count < limit:
         if runner is not None:
             runner.apply_due()
-        if not fused:
-            core.step()
-            continue
         stop = limit
         if runner is not None:
             t = core.t_s
