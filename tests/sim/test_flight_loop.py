@@ -106,7 +106,11 @@ def _random_mission(seed: int, robots: int = 6, size: int = 30) -> Mission:
         "obstacles": obstacles,
         "measurements": [{"id": "m1"}],
         "sites": sites,
-        "robots": [{"id": f"r{k + 1}", "sensors": ["m1"]} for k in range(robots)],
+        # Three cruise speeds: three controllers, whose states the loop gathers and scatters.
+        "robots": [
+            {"id": f"r{k + 1}", "sensors": ["m1"], "speed": (4.0, 5.0, 6.0)[k % 3]}
+            for k in range(robots)
+        ],
     }
     return build_mission(MissionSpec.model_validate(spec))
 

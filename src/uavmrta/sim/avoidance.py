@@ -263,8 +263,8 @@ def near_candidates(
     active = np.flatnonzero(act)
     order = active[np.argsort(p[active, 0], kind="mergesort")]
     width = 0.0
-    for i in active:
-        width = max(width, reach_m[i])
+    for k in active:
+        width = max(width, reach_m[k])
     start = np.zeros(n + 1, dtype=np.int64)
     for fill in range(2):  # count, then fill
         near = np.empty(start[n], dtype=np.int64)
@@ -287,10 +287,10 @@ def near_candidates(
                     cursor[j] += 1
         if not fill:
             counts = cursor.copy()
-            for i in range(n):
-                start[i + 1] = start[i] + counts[i]
-    for i in range(n):
-        near[start[i] : start[i + 1]] = np.sort(near[start[i] : start[i + 1]])
+            for u in range(n):
+                start[u + 1] = start[u] + counts[u]
+    for u in range(n):
+        near[start[u] : start[u + 1]] = np.sort(near[start[u] : start[u + 1]])
     return start, near
 
 

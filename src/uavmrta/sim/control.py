@@ -203,7 +203,9 @@ class CascadedController:
             self._packed = (self.gains, _pack(self.gains))
         return self._packed[1]
 
-    def loop_state(self, velocity: FloatArray) -> tuple[FloatArray, ...]:
+    def loop_state(
+        self, velocity: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Return the arrays the controller keeps from step to step, (N, 3) each: position
         and velocity integrals, filtered acceleration, previous velocity (set to the measured
         ``velocity``, m/s, before the first step), for a compiled loop to update in place."""

@@ -23,6 +23,7 @@ import logging
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -72,6 +73,7 @@ from uavmrta.sim.route import (
 from uavmrta.sim.site_holds import update_holds, yield_sites
 
 FloatArray = NDArray[np.float64]
+LoopState = tuple[FloatArray, FloatArray, FloatArray, FloatArray]  # `CascadedController.loop_state`
 
 logger = logging.getLogger(__name__)
 
@@ -606,25 +608,26 @@ class FlightCore:
                 )
             )  # fmt: skip
 
-    def _controller_state(self) -> tuple[FloatArray, list[FloatArray]]:
+    def _controller_state(self) -> tuple[FloatArray, LoopState]:
         # Each UAV's packed gains, (N, G), and the controllers' loop state in UAV order: the
         # controllers' own arrays for one controller, gathered copies for several.
         mv = self.dynamics.measured_velocity
         if len(self._controllers) == 1:
             ctrl = self._controllers[0][1]
-            gains = np.ascontiguousarray(
-                np.broadcast_to(ctrl.packed_gains(), (self.n, ctrl.packed_gains().size))
+            packed = ctrl.packed_gains()
+            return np.ascontiguousarray(np.broadcast_to(packed, (self.n, packed.size))), (
+                ctrl.loop_state(mv)
             )
-            return gains, list(ctrl.loop_state(mv))
         gains = np.empty((self.n, self._controllers[0][1].packed_gains().size))
-        full = [np.empty((self.n, 3)) for _ in range(4)]
+        full = (np.empty((self.n, 3)), np.empty((self.n, 3)), np.empty((self.n, 3)),
+                np.empty((self.n, 3)))  # fmt: skip
         for idx, ctrl in self._controllers:
             gains[idx] = ctrl.packed_gains()
             for whole, part in zip(full, ctrl.loop_state(mv[idx]), strict=True):
                 whole[idx] = part
         return gains, full
 
-    def _store_controller_state(self, full: list[FloatArray]) -> None:
+    def _store_controller_state(self, full: LoopState) -> None:
         # Scatter back what `_controller_state` gathered (one controller: updated in place).
         if len(self._controllers) == 1:
             return
@@ -742,9 +745,13 @@ def fly(core: FlightCore, max_time_s: float, runner: EventRunner | None = None) 
             t = core.t_s
             pending = [e.at_s for e in runner.events if e.at_s > t + 1e-9]
             if pending:
-                at_s = min(pending)
-                stop = min(stop, _first_step(dt, lambda t, at_s=at_s: at_s <= t + 1e-9))
+                stop = min(stop, _first_step(dt, partial(_event_due, min(pending))))
         core.advance(stop - core.step_count)
+
+
+def _event_due(at_s: float, t: float) -> bool:
+    # `EventRunner.apply_due`'s test of an event at ``at_s`` s at time ``t`` s.
+    return at_s <= t + 1e-9
 
 
 def _first_step(dt: float, reached: Callable[[float], bool]) -> int:
