@@ -27,6 +27,7 @@ Python.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit
@@ -61,6 +62,28 @@ _J_PER_WH = 3600.0
 def draws_per_step(n: int) -> int:
     """Return how many standard normals one step of ``n`` UAVs draws (gust, GPS: 12 N + 3)."""
     return 12 * n + 3
+
+
+def event_due(at_s: float, t: float) -> bool:
+    """Return `EventRunner.apply_due`'s test of an event at ``at_s`` s at time ``t`` s."""
+    return at_s <= t + 1e-9
+
+
+def first_step(dt: float, reached: Callable[[float], bool]) -> int:
+    """Return the first step count k >= 0 whose start time k * dt (as `FlightCore.t_s`
+    computes it) passes the monotone test ``reached``: by bisection on that expression."""
+    if reached(0.0):
+        return 0
+    low, high = 0, 1  # reached(low * dt) is False, reached(high * dt) is True
+    while not reached(high * dt):
+        low, high = high, 2 * high
+    while high - low > 1:
+        middle = (low + high) // 2
+        if reached(middle * dt):
+            high = middle
+        else:
+            low = middle
+    return high
 
 
 @njit(cache=True)

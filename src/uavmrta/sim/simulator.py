@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
@@ -60,6 +60,8 @@ from uavmrta.sim.flight_loop import (
     any_pair_within,
     count_blocked,
     draws_per_step,
+    event_due,
+    first_step,
     min_separation,
 )
 from uavmrta.sim.mission_state import ExitStatus, MissionState, Phase
@@ -736,7 +738,7 @@ def fly(core: FlightCore, max_time_s: float, runner: EventRunner | None = None) 
     between those moments run in `FlightCore.advance`'s compiled loop.
     """
     dt = core.dt
-    limit = _first_step(dt, lambda t: not t < max_time_s - 1e-9)
+    limit = first_step(dt, lambda t: not t < max_time_s - 1e-9)
     while not core.all_done and core.step_count < limit:
         if runner is not None:
             runner.apply_due()
@@ -745,30 +747,8 @@ def fly(core: FlightCore, max_time_s: float, runner: EventRunner | None = None) 
             t = core.t_s
             pending = [e.at_s for e in runner.events if e.at_s > t + 1e-9]
             if pending:
-                stop = min(stop, _first_step(dt, partial(_event_due, min(pending))))
+                stop = min(stop, first_step(dt, partial(event_due, min(pending))))
         core.advance(stop - core.step_count)
-
-
-def _event_due(at_s: float, t: float) -> bool:
-    # `EventRunner.apply_due`'s test of an event at ``at_s`` s at time ``t`` s.
-    return at_s <= t + 1e-9
-
-
-def _first_step(dt: float, reached: Callable[[float], bool]) -> int:
-    # The first step count k >= 0 whose start time k * dt (as `FlightCore.t_s` computes it)
-    # passes the monotone test ``reached``, by bisection on the exact expression.
-    if reached(0.0):
-        return 0
-    low, high = 0, 1  # reached(low * dt) is False, reached(high * dt) is True
-    while not reached(high * dt):
-        low, high = high, 2 * high
-    while high - low > 1:
-        middle = (low + high) // 2
-        if reached(middle * dt):
-            high = middle
-        else:
-            low = middle
-    return high
 
 
 def plan_routes(
