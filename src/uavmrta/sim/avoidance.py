@@ -75,6 +75,11 @@ DEFAULT_SAFETY_DISTANCE_M = 10.0
 #: 5 m saturation distance at kp 1/s: `ControllerGains`), so the goal is reached.
 GOAL_PUSH_M_S = 2.0
 
+#: How much farther than its reach a pair's (or an obstacle's) ENU distance must be for the
+#: field to skip it without the haversine: the ENU and haversine distances of a mission differ
+#: by < 0.5 %, so beyond 1.1 times D-bar (plus an obstacle's radius) the push is exactly zero.
+PLANAR_GATE = 1.1
+
 #: Default V-bar of the repulsion, m/s: twice the 5 m/s cruise speed, so that two UAVs meeting
 #: head-on stop at (2 D-bar / pi) acos(1/2) = 2/3 D-bar rather than at contact.
 DEFAULT_REPULSIVE_SPEED_M_S = 10.0
@@ -160,10 +165,12 @@ def repulsive_velocity(
         segments = np.asarray(segments_enu, dtype=float)
         if segments.shape != (n, 4):
             raise ValueError(f"segments_enu must have shape ({n}, 4), got {segments.shape}")
+    act = np.ascontiguousarray(act.reshape(n))
+    start, near = near_candidates(p, act, np.ascontiguousarray(PLANAR_GATE * d_bar))
     _repulsion_kernel(
         p, _obstacle_array(obstacles), origin.lat_deg, origin.lon_deg, origin.alt_m,
-        d_bar, v_bar, act.reshape(n), goals, GOAL_PUSH_M_S,
-        _segment_axes(p, segments, segment_clearance_m), out,
+        d_bar, v_bar, act, goals, GOAL_PUSH_M_S,
+        _segment_axes(p, segments, segment_clearance_m), start, near, out,
     )  # fmt: skip
     return out
 
@@ -217,24 +224,74 @@ def inside_another_sphere(
     d_bar = np.ascontiguousarray(np.broadcast_to(np.asarray(safety_distance_m, dtype=float), (n,)))
     act = np.ones(n, dtype=bool) if active is None else np.asarray(active, dtype=bool)
     out = np.zeros(n, dtype=bool)
-    _inside_kernel(p, d_bar, np.ascontiguousarray(act.reshape(n)), out)
+    start, near = near_candidates(p, np.ascontiguousarray(act.reshape(n)), d_bar)
+    _inside_kernel(p, d_bar, start, near, out)
     return out
 
 
 @njit(cache=True)
 def _inside_kernel(
-    p: FloatArray, d_bar: FloatArray, act: NDArray[np.bool_], out: NDArray[np.bool_]
+    p: FloatArray,
+    d_bar: FloatArray,
+    start: NDArray[np.int64],
+    near: NDArray[np.int64],
+    out: NDArray[np.bool_],
 ) -> None:  # pragma: no cover - compiled
+    # ``out[i]``: UAV i is inside the sphere of one of its candidates (`near_candidates` for
+    # reaches of at least ``d_bar``).
+    for i in range(p.shape[0]):
+        for c in range(start[i], start[i + 1]):
+            j = near[c]
+            dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+            if dx * dx + dy * dy + dz * dz < d_bar[j] * d_bar[j]:
+                out[i] = True
+                break
+
+
+@njit(cache=True)
+def near_candidates(
+    p: FloatArray, act: NDArray[np.bool_], reach_m: FloatArray
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:  # pragma: no cover - compiled
+    """Return, for each UAV i, the active UAVs j != i closer than ``reach_m[j]`` (3-D, ENU
+    m) in increasing order, as (start (N + 1,), near): ``near[start[i]:start[i + 1]]``.
+
+    A sweep along east over the active UAVs sorted by it, each looking only as far as the
+    longest reach: O(N log N) for UAVs spread over a mission, instead of the N^2 pairs. The
+    increasing order keeps the field's sums in the order of a loop over every j.
+    """
     n = p.shape[0]
-    for i in range(n):
-        if not act[i]:
-            continue
-        for j in range(n):
-            if j != i and act[j]:
-                dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
-                if dx * dx + dy * dy + dz * dz < d_bar[j] * d_bar[j]:
-                    out[i] = True
+    active = np.flatnonzero(act)
+    order = active[np.argsort(p[active, 0], kind="mergesort")]
+    width = 0.0
+    for k in active:
+        width = max(width, reach_m[k])
+    start = np.zeros(n + 1, dtype=np.int64)
+    for fill in range(2):  # count, then fill
+        near = np.empty(start[n], dtype=np.int64)
+        cursor = start[:n].copy()
+        for a in range(order.size):
+            i = order[a]
+            for b in range(a + 1, order.size):
+                j = order[b]
+                if p[j, 0] - p[i, 0] >= width:
                     break
+                dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 < reach_m[j] * reach_m[j]:
+                    if fill:
+                        near[cursor[i]] = j
+                    cursor[i] += 1
+                if d2 < reach_m[i] * reach_m[i]:
+                    if fill:
+                        near[cursor[j]] = i
+                    cursor[j] += 1
+        if not fill:
+            counts = cursor.copy()
+            for u in range(n):
+                start[u + 1] = start[u] + counts[u]
+    for u in range(n):
+        near[start[u] : start[u + 1]] = np.sort(near[start[u] : start[u + 1]])
+    return start, near
 
 
 def repulsive_velocity_geodetic(
@@ -330,35 +387,44 @@ def _repulsion_kernel(
     goals: FloatArray,
     goal_push: float,
     axes: FloatArray,
+    start: NDArray[np.int64],
+    near: NDArray[np.int64],
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled
+    # ``near[start[i]:start[i + 1]]``: the UAVs that may push UAV i, `near_candidates`.
     # `_repulsion` for ENU positions, fix by fix: the same GPS fixes, eq. 15 and 16; with
     # ``goals`` (N, 3) rather than (0, 3), an obstacle's push less its excess over
     # ``goal_push`` at the goal; an obstacle's push on UAV i without its component along
     # ``axes[i]`` (a unit vector, or zero: none).
+    # Each pair and each (UAV, obstacle) is first gated on its ENU distance: beyond
+    # `PLANAR_GATE` times its reach the haversine of eq. 15 cannot bring it inside (the two
+    # differ by < 0.5 % over a mission), so the push there is zero and the geodetic fixes,
+    # converted only when needed, cost nothing for UAVs far from everything.
     n = p.shape[0]
     relative = goals.shape[0] > 0
     lat, lon, alt = np.empty(n), np.empty(n), np.empty(n)
     g_lat, g_lon = np.empty(n), np.empty(n)
-    for i in range(n):
-        lat[i], lon[i], alt[i] = enu_to_geodetic_kernel(
-            p[i, 0], p[i, 1], p[i, 2], lat0_deg, lon0_deg, alt0_m
-        )
-        if relative:
-            g_lat[i], g_lon[i], _ = enu_to_geodetic_kernel(
-                goals[i, 0], goals[i, 1], goals[i, 2], lat0_deg, lon0_deg, alt0_m
-            )
+    fixed = np.zeros(n, dtype=np.bool_)
+    goal_fixed = np.zeros(n, dtype=np.bool_)
     for i in range(n):
         if not act[i]:
             continue
-        for j in range(n):
-            if j == i or not act[j]:
+        for c in range(start[i], start[i + 1]):
+            j = near[c]
+            dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+            reach = PLANAR_GATE * d_bar[j]
+            if dx * dx + dy * dy + dz * dz >= reach * reach:
                 continue
+            for k in (i, j):
+                if not fixed[k]:
+                    lat[k], lon[k], alt[k] = enu_to_geodetic_kernel(
+                        p[k, 0], p[k, 1], p[k, 2], lat0_deg, lon0_deg, alt0_m
+                    )
+                    fixed[k] = True
             d = math.hypot(haversine_kernel(lat[i], lon[i], lat[j], lon[j]), alt[j] - alt[i])
             mag = _magnitude(d, d_bar[j], v_bar[j])
             if mag == 0.0:
                 continue
-            dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
             norm = math.sqrt(dx * dx + dy * dy + dz * dz)
             if norm > 1e-9:
                 out[i, 0] += mag * dx / norm
@@ -373,14 +439,27 @@ def _repulsion_kernel(
         for i in range(n):
             if not act[i]:
                 continue
+            dx, dy = p[i, 0] - obs[m, 0], p[i, 1] - obs[m, 1]
+            reach = PLANAR_GATE * (obs[m, 2] + d_bar[i])
+            if dx * dx + dy * dy >= reach * reach:
+                continue
+            if not fixed[i]:
+                lat[i], lon[i], alt[i] = enu_to_geodetic_kernel(
+                    p[i, 0], p[i, 1], p[i, 2], lat0_deg, lon0_deg, alt0_m
+                )
+                fixed[i] = True
             edge = max(haversine_kernel(lat[i], lon[i], o_lat, o_lon) - obs[m, 2], 0.0)
             mag = _magnitude(edge, d_bar[i], v_bar[i])
             if mag > 0.0 and relative:
+                if not goal_fixed[i]:
+                    g_lat[i], g_lon[i], _ = enu_to_geodetic_kernel(
+                        goals[i, 0], goals[i, 1], goals[i, 2], lat0_deg, lon0_deg, alt0_m
+                    )
+                    goal_fixed[i] = True
                 goal_edge = max(haversine_kernel(g_lat[i], g_lon[i], o_lat, o_lon) - obs[m, 2], 0.0)
                 mag -= max(_magnitude(goal_edge, d_bar[i], v_bar[i]) - goal_push, 0.0)
             if mag <= 0.0:
                 continue
-            dx, dy = p[i, 0] - obs[m, 0], p[i, 1] - obs[m, 1]
             norm = math.hypot(dx, dy)
             if norm > 1e-9:
                 vx, vy = mag * dx / norm, mag * dy / norm
