@@ -22,7 +22,7 @@ from fleet_support import minmax_plan as solved_minmax_plan
 from uavmrta.cli.fleet import mavlink_missions
 from uavmrta.export.qgc import qgc_plan
 from uavmrta.export.source import load_export_source
-from uavmrta.fleet.mavlink import PARAMETERS, POSITION_HZ
+from uavmrta.fleet.mavlink import CUSTOM_MODES, PARAMETERS, POSITION_HZ
 from uavmrta.fleet.transport import LocalBus
 from uavmrta.fleet.vehicle import Vehicle, VehicleConfig
 
@@ -108,7 +108,7 @@ def _of(kind: str) -> Callable[[Any], bool]:
 
 
 def test_the_station_downloads_exactly_the_plan_items(station: Station, plan_path: Path) -> None:
-    source = load_export_source(plan_path, separation="none", geoid_separation_m=GEOID_M)
+    source = load_export_source(plan_path, separation="layers", geoid_separation_m=GEOID_M)
     route = next(r for r in source.routes if r.robot_id == "r1")
     plan_items = qgc_plan(source, route)["mission"]["items"]
     mav = station.gcs.mav
@@ -156,22 +156,103 @@ def test_the_station_gets_the_parameters(station: Station) -> None:
     assert by_index.param_id == "SYSID_THISMAV"
 
 
-def test_commands_are_acknowledged(station: Station) -> None:
+def _mode_beat(mode: str) -> Callable[[Any], bool]:
+    return lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == CUSTOM_MODES[mode]
+
+
+def _ack_of(command: int) -> Callable[[Any], bool]:
+    return lambda m: m.get_type() == "COMMAND_ACK" and m.command == command
+
+
+def _command(station: Station, command: int, param1: float = 0.0) -> Any:
     mav = station.gcs.mav
-    for command in (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_DO_PAUSE_CONTINUE):
-        ack = station.ask(
-            lambda command=command: mav.command_long_send(1, 1, command, 0, 0, 0, 0, 0, 0, 0, 0),
-            _of("COMMAND_ACK"),
-        )
-        # No hook in the flight core to send a UAV home or hold it yet (docs/fleet.md).
-        assert (ack.command, ack.result) == (command, mavlink.MAV_RESULT_UNSUPPORTED)
-    ack = station.ask(
-        lambda: mav.command_long_send(
-            1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0
-        ),
-        _of("COMMAND_ACK"),
+    return station.ask(
+        lambda: mav.command_long_send(1, 1, command, 0, param1, 0, 0, 0, 0, 0, 0),
+        _ack_of(command),
     )
+
+
+def _fix(msg: Any) -> tuple[float, float]:
+    # GLOBAL_POSITION_INT's fix as local metres (a flat Earth over a few metres is exact enough).
+    return msg.lat * 1e-7 * 111_195.0, msg.lon * 1e-7 * 111_195.0 * math.cos(math.radians(48.0))
+
+
+def _positions(station: Station, seconds: float) -> list[tuple[float, float]]:
+    got = station.tick(round(seconds / station.vehicle.config.dt))
+    return [_fix(m) for m in got if m.get_type() == "GLOBAL_POSITION_INT"]
+
+
+def test_pause_holds_the_uav_until_continue(station: Station) -> None:
+    pause = mavlink.MAV_CMD_DO_PAUSE_CONTINUE
+    station.tick(round(20.0 / station.vehicle.config.dt))  # in transit to its first site
+    assert station.vehicle.core.mission_state(0)[0] == "transit"
+    assert _command(station, pause, 0.0).result == mavlink.MAV_RESULT_ACCEPTED
+    beat = station.ask(lambda: None, _mode_beat("hold"), most=200)
+    assert beat.base_mode & mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+    assert beat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    current = station.ask(lambda: None, _of("MISSION_CURRENT"), most=200)
+    assert current.mission_state == mavlink.MISSION_STATE_PAUSED
+    station.tick(round(3.0 / station.vehicle.config.dt))  # brakes from cruise speed
+    held = _positions(station, 15.0)
+    spread = max(math.dist(a, held[0]) for a in held)
+    assert len(held) > 10 and spread < 3.0  # hovers (GPS noise only), 75 m at cruise speed
+    assert station.vehicle.core.mission_state(0)[0] == "transit"
+    # A pause while paused changes nothing; param1 other than 0 or 1 is refused.
+    assert _command(station, pause, 0.0).result == mavlink.MAV_RESULT_ACCEPTED
+    assert _command(station, pause, 7.0).result == mavlink.MAV_RESULT_DENIED
+    assert _command(station, pause, 1.0).result == mavlink.MAV_RESULT_ACCEPTED
+    beat = station.ask(lambda: None, _mode_beat("mission"), most=200)
+    assert beat.base_mode & mavlink.MAV_MODE_FLAG_AUTO_ENABLED
+    moving = _positions(station, 10.0)
+    assert math.dist(moving[-1], held[-1]) > 10.0  # on its way again
+    log = [c["command"] for c in station.vehicle.command_log]
+    assert log == ["pause", "pause", "continue"]
+
+
+def test_return_to_launch_abandons_the_remaining_stops(plan_path: Path, tmp_path: Path) -> None:
+    station = Station(plan_path, tmp_path)
+    try:
+        summary = _fly_home(station)
+    finally:
+        station.gcs.close()
+    planned = set(station.vehicle.planned_tasks)
+    assert {a["task"] for a in summary["abandoned"]} == planned
+    assert summary["tasks_performed"] == 0 and summary["tasks_planned"] == len(planned)
+    assert summary["status"] == "mission complete"  # landed on its pad
+    assert all("return to launch" in a["reason"] for a in summary["abandoned"])
+
+
+def _fly_home(station: Station) -> dict[str, Any]:
+    """Command r1 home 20 s into its flight, fly it to the end; return its summary."""
+    rtl = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    vehicle = station.vehicle
+    planned = set(vehicle.planned_tasks)
+    station.tick(round(20.0 / vehicle.config.dt))
+    assert _command(station, rtl).result == mavlink.MAV_RESULT_ACCEPTED
+    station.ask(lambda: None, _mode_beat("return"), most=200)
+    assert vehicle.core.mission_state(0) == ("transit", None)  # home, no site
+    current = station.ask(lambda: None, _of("MISSION_CURRENT"), most=200)
+    items = vehicle.config.mavlink_mission.items  # type: ignore[union-attr]
+    assert current.seq == len(items) - 1
+    assert items[current.seq].command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    for _ in range(round(600.0 / vehicle.config.dt)):
+        if not vehicle.flying:
+            break
+        station.tick()
+    assert not vehicle.flying and vehicle.core.state.status[0].value == "mission complete"
+    landed_at = vehicle.core.dynamics.position[0]
+    assert math.dist(landed_at[:2], vehicle.route.pad) < 3.0 and landed_at[2] < 0.5
+    assert not vehicle.core.state.events  # no inspection after the command
+    assert {a for entry in vehicle.abandoned for a in entry.tasks} == planned
+    # Once landed, a command the flight cannot take is denied.
+    assert _command(station, rtl).result == mavlink.MAV_RESULT_DENIED
+    return vehicle.finish()
+
+
+def test_other_commands(station: Station) -> None:
+    ack = _command(station, mavlink.MAV_CMD_REQUEST_MESSAGE, 242.0)  # HOME_POSITION
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    assert _command(station, 21).result == mavlink.MAV_RESULT_UNSUPPORTED  # NAV_LAND
 
 
 def test_telemetry_while_flying(station: Station, plan_path: Path) -> None:
@@ -195,7 +276,7 @@ def test_telemetry_while_flying(station: Station, plan_path: Path) -> None:
 
 
 def _source_route(plan_path: Path) -> tuple[Any, Any]:
-    source = load_export_source(plan_path, separation="none", geoid_separation_m=GEOID_M)
+    source = load_export_source(plan_path, separation="layers", geoid_separation_m=GEOID_M)
     return source, next(r for r in source.routes if r.robot_id == "r1")
 
 

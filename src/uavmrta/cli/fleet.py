@@ -26,7 +26,7 @@ from uavmrta.cli.common import (
     page_options,
     plan_argument,
 )
-from uavmrta.cli.export import MAX_GEOID_SEPARATION_M
+from uavmrta.cli.export import MAX_GEOID_SEPARATION_M, MAX_LAYER_SPACING_M
 from uavmrta.errors import InputError
 from uavmrta.fleet.auth import PacketKey
 from uavmrta.fleet.transport import DEFAULT_PORT, DEFAULT_TTL
@@ -91,6 +91,23 @@ if TYPE_CHECKING:
     metavar="METRES",
     help="Geoid height above the ellipsoid (N) for MAVLink's AMSL altitudes, as in export.",
 )
+@click.option(
+    "--separation",
+    type=click.Choice(["layers", "none"]),
+    default="layers",
+    show_default=True,
+    help="layers: each flying UAV its own flight level, as `export` writes them (the MAVLink "
+    "mission too); none: every UAV at its mission level.",
+)
+@click.option(
+    "--layer-spacing",
+    "layer_spacing_m",
+    type=FiniteFloat(0.0, MAX_LAYER_SPACING_M, low_open=True),
+    default=5.0,
+    show_default=True,
+    metavar="METRES",
+    help="Vertical distance between two UAVs' flight levels with --separation layers.",
+)
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the GPS noise.")
 @click.option(
     "--rate",
@@ -130,6 +147,8 @@ def fleet(
     overwrite: bool,
     mavlink: str | None,
     geoid_separation_m: float,
+    separation: str,
+    layer_spacing_m: float,
     seed: int,
     rate: float,
     robots: str | None,
@@ -182,8 +201,12 @@ def fleet(
         out_dir=out_dir,
         mavlink=mavlink,
         mavlink_missions=(
-            mavlink_missions(plan_path, geoid_separation_m) if mavlink is not None else {}
+            mavlink_missions(plan_path, geoid_separation_m, separation, layer_spacing_m)
+            if mavlink is not None
+            else {}
         ),
+        separation=separation,
+        layer_spacing_m=layer_spacing_m,
         seed=seed,
         rate_hz=rate,
         group_id=group_id,
@@ -217,6 +240,10 @@ def fleet(
         f"{', '.join(summary['lost']) or 'none'}; {summary['status']}; logs in {out_dir}"
     )
     out.print(packets_line(summary["packets"]))
+    if summary["abandoned"]:
+        # Reported, not re-allocated: the fleet has no in-flight re-allocation (docs/fleet.md).
+        names = ", ".join(f"{a['name']} ({a['robot']})" for a in summary["abandoned"])
+        out.print(f"abandoned by a commanded return to launch, not re-allocated: {names}")
     if summary["status"] == "interrupted":
         sys.exit(ExitCode.INTERRUPTED)
     incomplete = summary["tasks_performed"] < summary["tasks_planned"]
@@ -224,16 +251,27 @@ def fleet(
         sys.exit(ExitCode.FAILURE)
 
 
-def mavlink_missions(plan_path: str, geoid_separation_m: float) -> dict[str, WireMission]:
+def mavlink_missions(
+    plan_path: str,
+    geoid_separation_m: float,
+    separation: str = "layers",
+    layer_spacing_m: float = 5.0,
+) -> dict[str, WireMission]:
     """Return robot id -> the mission its MAVLink vehicle serves: the items of its exported
     QGroundControl ``.plan`` (`uavmrta.export.source.mission_items`) and its AMSL home.
 
-    Exported with ``separation="none"``, at the altitudes the fleet flies (it flies no layers).
+    Exported with the fleet's ``separation`` and ``layer_spacing_m``: the levels the fleet flies
+    (`uavmrta.fleet.vehicle.flown_routes`).
     """
     from uavmrta.export.source import load_export_source, mission_items
     from uavmrta.fleet.mavlink_mission import WireMission
 
-    source = load_export_source(plan_path, separation="none", geoid_separation_m=geoid_separation_m)
+    source = load_export_source(
+        plan_path,
+        separation=separation,  # type: ignore[arg-type]
+        layer_spacing_m=layer_spacing_m,
+        geoid_separation_m=geoid_separation_m,
+    )
     return {
         route.robot_id: WireMission.from_export(
             mission_items(source, route), source.home(route), geoid_separation_m

@@ -6,7 +6,9 @@ wall-clock schedule (`STATUS_HZ`, `POSITION_HZ`, whatever the fleet's ``--speed`
 ``time_boot_ms`` the wall time since it started, and answers, from inside the fleet's step loop
 (`poll`, non-blocking, at most `MAX_MESSAGES_PER_POLL` messages a call), the mission protocol
 (the exported mission, `uavmrta.fleet.mavlink_mission`), the parameter protocol (`PARAMETERS`)
-and COMMAND_LONG. Every message received is hostile: one addressed to another system or of a
+and COMMAND_LONG: return to launch and pause/continue go to the UAV's flight
+(`uavmrta.fleet.commands`, through the ``commands`` callback), and the HEARTBEAT's modes and
+MISSION_CURRENT's state say what it does (`CUSTOM_MODES`). Every message received is hostile: one addressed to another system or of a
 kind not answered is ignored, one that does not parse is counted, none raises. Altitudes:
 ``alt`` above mean sea level (the ellipsoidal height less the export's geoid separation N),
 ``relative_alt`` above home. ENU -> NED happens here and nowhere else.
@@ -42,6 +44,11 @@ MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_DO_PAUSE_CONTINUE = 193
 MAV_CMD_GET_HOME_POSITION = 410
 MAV_CMD_REQUEST_MESSAGE = 512
+#: HEARTBEAT ``custom_mode`` of each flight mode (`uavmrta.fleet.packet.FlightMode` words):
+#: MAV_AUTOPILOT_GENERIC leaves custom modes to the vehicle; docs/fleet.md lists these.
+CUSTOM_MODES = {"mission": 0, "hold": 1, "return": 2}
+#: What the vehicle asks of its flight: a command word and whether the flight took it.
+Commands = Callable[[str], bool]
 
 
 @dataclass(frozen=True)
@@ -89,6 +96,7 @@ class VehicleState:
         airborne: off the ground and not done; state: mission state in words
             (`FlightCore.mission_state`).
         seq: the exported item flown (MISSION_CURRENT).
+        mode: its flight mode in words (`CUSTOM_MODES`).
     """
 
     lat_deg: float
@@ -102,6 +110,7 @@ class VehicleState:
     airborne: bool
     state: str
     seq: int
+    mode: str = "mission"
 
 
 def mavutil() -> Any:
@@ -129,9 +138,11 @@ class MavlinkVehicle:
         system_id: int,
         mission: WireMission | None,
         parameters: VehicleParameters,
+        commands: Commands | None = None,
     ) -> None:
         """Open the connection (any pymavlink connection string) for ``mission`` (None: no
-        mission, and home at the first fix)."""
+        mission, and home at the first fix); ``commands`` takes ``return``, ``pause`` and
+        ``continue`` to the flight (None: those commands are unsupported)."""
         if not 1 <= system_id <= 255:
             raise ValueError(f"MAVLink system id must be in 1..255, got {system_id}")
         loaded = mavutil()
@@ -143,6 +154,7 @@ class MavlinkVehicle:
         self.system_id = system_id
         self.mission = mission
         self.parameters = parameters
+        self.commands = commands
         self.home = mission.home if mission is not None else None
         self.geoid_separation_m = mission.geoid_separation_m if mission is not None else 0.0
         self.sent = 0
@@ -227,17 +239,19 @@ class MavlinkVehicle:
         mav.expected_length = self._m.HEADER_LEN_V1 + 2
         return messages
 
-    def heartbeat(self, airborne: bool, done: bool) -> None:
-        """Send HEARTBEAT: armed while airborne; active, standby on the pad before, or done."""
+    def heartbeat(self, airborne: bool, done: bool, mode: str = "mission") -> None:
+        """Send HEARTBEAT: armed while airborne; active, standby on the pad before, or done;
+        custom mode `CUSTOM_MODES` [mode], base mode auto (mission, return) or guided (hold)."""
         m = self._m
-        mode = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | m.MAV_MODE_FLAG_AUTO_ENABLED
+        base = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        base |= m.MAV_MODE_FLAG_GUIDED_ENABLED if mode == "hold" else m.MAV_MODE_FLAG_AUTO_ENABLED
         if airborne:
-            mode |= m.MAV_MODE_FLAG_SAFETY_ARMED
+            base |= m.MAV_MODE_FLAG_SAFETY_ARMED
         status = m.MAV_STATE_ACTIVE if airborne else m.MAV_STATE_STANDBY
         if done:
             status = m.MAV_STATE_POWEROFF
         self._conn.mav.heartbeat_send(
-            m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_GENERIC, mode, 0, status
+            m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_GENERIC, base, CUSTOM_MODES[mode], status
         )
         self.sent += 1
 
@@ -252,7 +266,7 @@ class MavlinkVehicle:
 
     def _send_status(self, wall_s: float, s: VehicleState) -> None:
         m, mav = self._m, self._conn.mav
-        self.heartbeat(s.airborne, s.state == "done")
+        self.heartbeat(s.airborne, s.state == "done", s.mode)
         remaining = max(0, min(100, round(s.battery_percent)))
         mv = max(0, min(_UINT16_MAX - 1, round(s.voltage_v * 1000.0)))
         mav.sys_status_send(0, 0, 0, 0, mv, -1, remaining, 0, 0, 0, 0, 0, 0)
@@ -274,6 +288,8 @@ class MavlinkVehicle:
             mission_state = m.MISSION_STATE_NO_MISSION
         elif s.state == "done":
             mission_state = m.MISSION_STATE_COMPLETE
+        elif s.mode == "hold":
+            mission_state = m.MISSION_STATE_PAUSED
         else:
             mission_state = m.MISSION_STATE_ACTIVE
         mav.mission_current_send(s.seq, count, mission_state)
@@ -439,19 +455,37 @@ class MavlinkVehicle:
         m = self._m
         command = int(msg.command)
         result = m.MAV_RESULT_UNSUPPORTED
-        if command == MAV_CMD_GET_HOME_POSITION or (
+        home = command == MAV_CMD_GET_HOME_POSITION or (
             command == MAV_CMD_REQUEST_MESSAGE
             and round(float(msg.param1)) == m.MAVLINK_MSG_ID_HOME_POSITION
-        ):
+        )
+        if home:
             result = m.MAV_RESULT_ACCEPTED if self.home is not None else m.MAV_RESULT_FAILED
-        # MAV_CMD_NAV_RETURN_TO_LAUNCH and MAV_CMD_DO_PAUSE_CONTINUE: the flight core has no
-        # hook to send a UAV home or hold it mid-route yet (docs/fleet.md): unsupported.
+        elif command in (MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_CMD_DO_PAUSE_CONTINUE):
+            result = self._flight_command(command, float(msg.param1))
         self._conn.mav.command_ack_send(
             command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
         )
         self.sent += 1
-        if result == m.MAV_RESULT_ACCEPTED:
+        if home and result == m.MAV_RESULT_ACCEPTED:
             self._send_home(self._wall)
+
+    def _flight_command(self, command: int, param1: float) -> int:
+        """Return the MAV_RESULT of a return to launch or a pause (param1 0) or continue (1)
+        handed to the flight: accepted, denied (the flight cannot, e.g. landed), or unsupported
+        (no flight to command); any other param1 is denied, the flight untouched."""
+        m = self._m
+        if self.commands is None:
+            return int(m.MAV_RESULT_UNSUPPORTED)
+        if command == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            word = "return"
+        elif param1 == 0.0:
+            word = "pause"
+        elif param1 == 1.0:
+            word = "continue"
+        else:
+            return int(m.MAV_RESULT_DENIED)
+        return int(m.MAV_RESULT_ACCEPTED if self.commands(word) else m.MAV_RESULT_DENIED)
 
 
 def _next_due(due: float, period: float, wall_s: float) -> float:

@@ -7,15 +7,18 @@ the threat model):
 ``{"format": "uavmrta.telemetry", "version": 2, "group": ..., "uav": "r1", "index": 0,
 "seq": 17, "t": 3.4, "wall": 1767225600.25, "lat": ..., "lon": ..., "alt": ..., "vel_enu":
 [e, n, u], "battery": 97.2, "airborne": true, "state": "transit", "site": "a7", "stop": 0,
-"tasks": [3, 4]}`` + tag
+"tasks": [3, 4], "mode": "mission"}`` + tag
 
 Velocities are ENU (the project's convention inside; NED only on MAVLink). ``t`` is the
 sender's mission time in simulated seconds, ``wall`` its clock (Unix time) when it sent,
-``alt`` metres above the WGS84 ellipsoid.
+``alt`` metres above the WGS84 ellipsoid. ``mode`` (`FlightMode`) came after version 2's
+first release: a packet without it flies its mission, and a receiver that does not know it
+ignores it (unknown keys are ignored), so the version stays 2.
 """
 
 from __future__ import annotations
 
+import enum
 import json
 import math
 from dataclasses import asdict, dataclass
@@ -39,6 +42,17 @@ MAX_WALL_S = 1e11
 """Latest ``wall`` a packet may carry, Unix s (year 5138: a bound, not a check of the clock)."""
 #: Mission states a packet may carry (`FlightCore.mission_state`).
 MISSION_STATES = ("takeoff", "transit", "wait", "approach", "inspect", "land", "done")
+
+
+class FlightMode(enum.Enum):
+    """What a fleet UAV does (`uavmrta.fleet.commands`); the value is the packet's word."""
+
+    MISSION = "mission"  # flies its plan
+    HOLD = "hold"  # paused by a ground station: hovers where it was until continued
+    RETURN = "return"  # commanded home: lands on its pad, its remaining tasks abandoned
+
+
+FLIGHT_MODES = tuple(m.value for m in FlightMode)
 
 
 class PacketError(ValueError):
@@ -74,6 +88,7 @@ class TelemetryPacket:
         site: id of the site flown to or inspected, None on the way home.
         stop: index of the current stop (the leg flown), from 0.
         tasks: task indices of that stop.
+        mode: its flight mode, one of `FLIGHT_MODES`.
     """
 
     group: str
@@ -92,6 +107,7 @@ class TelemetryPacket:
     site: str | None
     stop: int
     tasks: tuple[int, ...]
+    mode: str = FlightMode.MISSION.value
 
     def encode(self, key: PacketKey) -> bytes:
         """Return the datagram: compact UTF-8 JSON with the format and version first, then the
@@ -149,6 +165,9 @@ class TelemetryPacket:
         airborne = obj.get("airborne")
         if not isinstance(airborne, bool):
             raise PacketError("airborne is not a boolean")
+        mode = obj.get("mode", FlightMode.MISSION.value)
+        if mode not in FLIGHT_MODES:
+            raise PacketError(f"mode {mode!r} is not one of {', '.join(FLIGHT_MODES)}")
         return cls(
             group=_string(obj, "group"),
             uav=_string(obj, "uav"),
@@ -166,6 +185,7 @@ class TelemetryPacket:
             site=site,
             stop=_integer(obj, "stop"),
             tasks=tuple(int(x) for x in tasks),
+            mode=str(mode),
         )
 
 

@@ -49,12 +49,13 @@ from uavmrta.fleet.mavlink_mission import WireMission
 from uavmrta.fleet.mesh import DEFAULT_TIMEOUT_S, DROP_REASONS
 from uavmrta.fleet.packet import PACKET_FORMAT, PACKET_VERSION
 from uavmrta.fleet.transport import DEFAULT_GROUP, DEFAULT_IFACE, DEFAULT_PORT, DEFAULT_TTL
-from uavmrta.fleet.vehicle import VehicleConfig, spawn_context, vehicle_process
+from uavmrta.fleet.vehicle import VehicleConfig, flown_routes, spawn_context, vehicle_process
+from uavmrta.mission.layers import DEFAULT_LAYER_SPACING_M
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.flight_logs import LOG_FILES
 from uavmrta.sim.mission_state import ExitStatus
 from uavmrta.sim.params import SimulationParams
-from uavmrta.sim.simulator import default_max_time_s, plan_routes
+from uavmrta.sim.simulator import default_max_time_s
 
 logger = logging.getLogger(__name__)
 
@@ -99,6 +100,8 @@ class FleetConfig:
         key: the run's packet key, shared by every runner of one fleet (None: a fresh random
             key for this run, which only its own processes hold).
         params: the simulator's tunables.
+        separation, layer_spacing_m: each UAV at its own flight level (``layers``, the
+            default, as the exports) or at its robot's (``none``) (`vehicle.flown_routes`).
     """
 
     speed: float = 1.0
@@ -120,6 +123,8 @@ class FleetConfig:
     start_at: float | None = None
     key: PacketKey | None = field(default=None, repr=False)
     params: SimulationParams = field(default_factory=SimulationParams)
+    separation: str = "layers"
+    layer_spacing_m: float = DEFAULT_LAYER_SPACING_M
 
 
 def new_group_id(plan: MissionPlan) -> str:
@@ -131,7 +136,8 @@ def run_fleet(plan: MissionPlan, config: FleetConfig | None = None) -> dict[str,
     """Fly a plan with one process per UAV over the mesh; return the JSON-ready summary.
 
     The summary holds ``tasks_planned``, ``tasks_performed``, ``min_separation_m``, ``lost``
-    (robot ids whose process died), ``status`` (``complete``, ``lost UAVs``, ``interrupted``,
+    (robot ids whose process died), ``abandoned`` (the tasks a ground station's return to
+    launch dropped, each with its robot, time and reason), ``altitudes_m`` (each UAV's level), ``status`` (``complete``, ``lost UAVs``, ``interrupted``,
     ``wall-clock limit``: the run outlived its simulated time limit by a minute of wall clock),
     ``packets`` (accepted and dropped by reason, over every UAV: `packet_totals`) and per robot
     its status, energy, flight time, packet counts and exit code.
@@ -139,7 +145,7 @@ def run_fleet(plan: MissionPlan, config: FleetConfig | None = None) -> dict[str,
     cfg = config if config is not None else FleetConfig()
     if cfg.speed <= 0.0:
         raise ValueError(f"speed must be > 0, got {cfg.speed}")
-    mission, routes = plan_routes(plan, cfg.params)
+    mission, routes = flown_routes(plan, cfg.params, cfg.separation, cfg.layer_spacing_m)
     if cfg.robots is not None:
         flying = {r.robot_id for r in routes}
         unknown = sorted(set(cfg.robots) - flying)
@@ -187,6 +193,8 @@ def run_fleet(plan: MissionPlan, config: FleetConfig | None = None) -> dict[str,
             mavlink_mission=cfg.mavlink_missions.get(r.robot_id),
             crash_at_s=cfg.crash_at_s.get(r.robot_id),
             params=cfg.params,
+            separation=cfg.separation,
+            layer_spacing_m=cfg.layer_spacing_m,
         )
         ready[r.robot_id] = ctx.Event()
         procs[r.robot_id] = ctx.Process(
@@ -408,11 +416,19 @@ def _summary(
         "multicast": {"group": cfg.group, "port": cfg.port, "ttl": cfg.ttl, "iface": cfg.iface},
         "speed": cfg.speed,
         "loss": cfg.loss,
+        "separation": cfg.separation,
+        "altitudes_m": {r.robot_id: r.altitude_m for r in routes},
         "status": status,
         "tasks_planned": sum(len(s[1]) for r in routes for s in r.stops),
         "tasks_performed": sum(int(e.get("tasks_performed", 0)) for e in robots.values()),
         "min_separation_m": min_separation_from_tracks(out, [r.robot_id for r in routes]),
         "lost": sorted(lost),
+        # Tasks a ground station's return to launch dropped: reported, not re-allocated.
+        "abandoned": [
+            {"robot": robot, **entry}
+            for robot, e in robots.items()
+            for entry in e.get("abandoned", [])
+        ],
         "packets": packet_totals(robots.values()),
         "robots": robots,
     }

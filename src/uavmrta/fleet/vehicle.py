@@ -21,18 +21,19 @@ import os
 import signal
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from uavmrta.files import child_path, make_folder, write_json_atomic
 from uavmrta.fleet.auth import PacketKey
+from uavmrta.fleet.commands import Abandoned, CommandableMissionState, return_to_launch
 from uavmrta.fleet.journal import JOURNAL_FILE, JournalWriter
 from uavmrta.fleet.mavlink import MavlinkVehicle, VehicleParameters, VehicleState
 from uavmrta.fleet.mavlink_mission import MissionProgress, WireMission
 from uavmrta.fleet.mesh import DEFAULT_TIMEOUT_S, NeighbourTable
-from uavmrta.fleet.packet import TelemetryPacket
+from uavmrta.fleet.packet import FlightMode, TelemetryPacket
 from uavmrta.fleet.transport import (
     DEFAULT_GROUP,
     DEFAULT_IFACE,
@@ -43,9 +44,12 @@ from uavmrta.fleet.transport import (
     Transport,
 )
 from uavmrta.mission.geo import enu_to_geodetic_fast
+from uavmrta.mission.layers import DEFAULT_LAYER_SPACING_M, layered_altitudes, with_altitudes
+from uavmrta.mission.model import Mission
 from uavmrta.planning.mission_plan import MissionPlan
-from uavmrta.sim.mission_state import ExitStatus
+from uavmrta.sim.mission_state import ExitStatus, Phase
 from uavmrta.sim.params import SimulationParams
+from uavmrta.sim.route import RobotRoute
 from uavmrta.sim.simulator import (
     FlightCore,
     Neighbours,
@@ -96,6 +100,9 @@ class VehicleConfig:
         mavlink_mission: the UAV's exported mission the MAVLink vehicle serves (None: none).
         crash_at_s: for tests, simulated time at which the process kills itself (SIGKILL).
         track_every: steps between two rows of ``track.csv``.
+        separation: ``layers``: each flying UAV its own flight level (`flown_routes`, as the
+            exports); ``none``: each its robot's (the mission's) level.
+        layer_spacing_m: the levels' vertical distance with ``layers``, m.
     """
 
     plan: MissionPlan
@@ -120,6 +127,34 @@ class VehicleConfig:
     crash_at_s: float | None = None
     track_every: int = 5
     params: SimulationParams = field(default_factory=SimulationParams)
+    separation: str = "layers"
+    layer_spacing_m: float = DEFAULT_LAYER_SPACING_M
+
+
+#: How a fleet may separate its UAVs (the exports' ``holds`` are timed waits in a mission file:
+#: the fleet waits for a busy site by itself, from what it hears).
+SEPARATIONS = ("layers", "none")
+
+
+def flown_routes(
+    plan: MissionPlan,
+    params: SimulationParams,
+    separation: str = "layers",
+    layer_spacing_m: float = DEFAULT_LAYER_SPACING_M,
+) -> tuple[Mission, list[RobotRoute]]:
+    """Return the mission and the routes a fleet flies: the simulator's (`plan_routes`), each
+    at its level of `layered_altitudes` over all the plan's flying robots with ``layers`` (the
+    very levels ``export --separation layers`` writes, so that what flies is what is
+    exported), at its robot's own with ``none``."""
+    if separation not in SEPARATIONS:
+        raise ValueError(f"separation must be one of {', '.join(SEPARATIONS)}, not {separation!r}")
+    mission, routes = plan_routes(plan, params)
+    if separation == "layers":
+        flying = [entry.index for entry in plan.flying_robots]
+        levels = layered_altitudes(mission, flying, layer_spacing_m)
+        mission = with_altitudes(mission, levels)
+        routes = [replace(r, altitude_m=levels[r.robot]) for r in routes]
+    return mission, routes
 
 
 #: Second word of the seed of the GPS bias shared by the whole fleet (any constant works).
@@ -216,7 +251,9 @@ class Vehicle:
         those received (tests ticking vehicles in turn may give one of their own).
         """
         self.config, self.clock = config, clock
-        mission, routes = plan_routes(config.plan, config.params)
+        mission, routes = flown_routes(
+            config.plan, config.params, config.separation, config.layer_spacing_m
+        )
         mine = [r for r in routes if r.robot_id == config.robot_id]
         if not mine:
             raise ValueError(f"robot {config.robot_id} has no route in the plan")
@@ -232,6 +269,13 @@ class Vehicle:
             params=config.params,
             gps_shared_rng=np.random.default_rng([config.seed, _SHARED_SKY]),
         )
+        # Paused by a ground station, this state holds the UAV (`uavmrta.fleet.commands`).
+        self.commands = CommandableMissionState.of(self.core)
+        self.mode = FlightMode.MISSION
+        self._mode_before_hold = FlightMode.MISSION
+        self.planned_tasks = tuple(k for _, tasks, _ in self.route.stops for k in tasks)
+        self.abandoned: list[Abandoned] = []
+        self.command_log: list[dict[str, Any]] = []
         self.max_time_s = (
             config.max_time_s
             if config.max_time_s is not None
@@ -301,7 +345,7 @@ class Vehicle:
             self.min_heard_m = min(self.min_heard_m, float(d[neighbours.active].min()))
         step = core.step_count
         if step % self._send_every == 0 or step % cfg.track_every == 0:
-            packet = _packet(cfg, core, self.route, self.seq, self.clock())
+            packet = _packet(cfg, core, self.route, self.seq, self.clock(), self.mode)
             if step % self._send_every == 0:
                 self.transport.send(packet.encode(cfg.key))
                 self.seq += 1
@@ -319,6 +363,46 @@ class Vehicle:
         energy_wh = float(core.battery.energy_used_wh[0])
         core.step(neighbours)
         self._journal_records(t, energy_wh)
+
+    def command(self, word: str) -> bool:
+        """Carry out a ground station's command: ``return`` (to launch), ``pause`` or
+        ``continue``; return whether the flight took it (a landed UAV takes none).
+
+        Return to launch: the remaining stops are abandoned and listed (`abandoned`); taken
+        while already returning or landing, it changes nothing. Pause: hover where the UAV
+        is, in mode hold, until continue (taken while not held, it changes nothing).
+        """
+        core, i = self.core, 0
+        taken = False
+        if int(core.state.phase[i]) == Phase.DONE:
+            taken = False
+        elif word == "return":
+            taken = True
+            if self.mode != FlightMode.RETURN:
+                abandoned = return_to_launch(core, i)
+                if abandoned is not None:
+                    self.abandoned.append(abandoned)
+                    self.route = core.routes[i]
+                    logger.warning(
+                        "%s: return to launch commanded at t = %.1f s; %d task(s) abandoned",
+                        self.route.robot_id, core.t_s, len(abandoned.tasks),
+                    )  # fmt: skip
+            self.mode = FlightMode.RETURN
+        elif word == "pause":
+            taken = True
+            if self.mode != FlightMode.HOLD:
+                yaw = float(core.dynamics.attitude[i, 2])
+                self.commands.pause(i, core.dynamics.measured_position[i].copy(), yaw)
+                self._mode_before_hold, self.mode = self.mode, FlightMode.HOLD
+        elif word == "continue":
+            taken = True
+            if self.mode == FlightMode.HOLD:
+                self.commands.resume(i)
+                self.mode = self._mode_before_hold
+        self.command_log.append(
+            {"t_s": round(core.t_s, 2), "command": word, "taken": taken, "mode": self.mode.value}
+        )
+        return taken
 
     def _journal_records(self, t_s: float, energy_wh: float) -> None:
         # The records the last step added: they all carry its start time and energy.
@@ -344,11 +428,11 @@ class Vehicle:
         core, cfg = self.core, self.config
         if core.all_done:
             # A last word, so that the others stop avoiding this UAV now, not after the timeout.
-            last = _packet(cfg, core, self.route, self.seq, self.clock())
+            last = _packet(cfg, core, self.route, self.seq, self.clock(), self.mode)
             self.transport.send(last.encode(cfg.key))
             self.seq += 1
         if self.mav is not None:
-            self.mav.heartbeat(False, True)
+            self.mav.heartbeat(False, True, self.mode.value)
             self.mav.close()
         core.finish(status if status is not None else ExitStatus.TIMEOUT)
         self._track_file.close()
@@ -371,8 +455,17 @@ class Vehicle:
                 "max_lag_s": round(self.lag_max_s, 4),
                 "fleet_wait_s": round(self.fleet_wait_s, 4),
                 **({"mavlink_received": dict(self.mav.counts)} if self.mav is not None else {}),
-                "tasks_planned": result.summary["tasks_planned"],
+                "tasks_planned": len(self.planned_tasks),
                 "inspections": [e.site for e in result.inspections],
+                "altitude_m": self.route.altitude_m,
+                "mode": self.mode.value,
+                "commands": self.command_log,
+                "abandoned": [
+                    {"task": k, "name": _task_name(self.mission, k), "t_s": a.t_s,
+                     "reason": a.reason}
+                    for a in self.abandoned
+                    for k in a.tasks
+                ],  # fmt: skip
             }
         )
         write_json_atomic(self.out / "vehicle.json", robot)
@@ -382,10 +475,12 @@ class Vehicle:
     def _send_mavlink(self, wall_s: float) -> None:
         assert self.mav is not None
         core = self.core
-        packet = _packet(self.config, core, self.route, self.seq, self.clock())
+        packet = _packet(self.config, core, self.route, self.seq, self.clock(), self.mode)
         seq = packet.stop
         if self._progress is not None:
             seq = self._progress.current(packet.state, packet.stop, core.state.waypoint[0])
+            if self.mode == FlightMode.RETURN or self.abandoned:
+                seq = self._progress.home  # the mission's return-to-launch item
         self.mav.update(
             wall_s,
             VehicleState(
@@ -400,6 +495,7 @@ class Vehicle:
                 airborne=packet.airborne,
                 state=packet.state,
                 seq=seq,
+                mode=self.mode.value,
             ),
         )
 
@@ -419,7 +515,9 @@ def _mavlink_vehicle(config: VehicleConfig, vehicle: Vehicle) -> MavlinkVehicle:
         geoid_separation_m=mission.geoid_separation_m if mission is not None else 0.0,
         mission_items=len(mission.items) if mission is not None else 0,
     )
-    return MavlinkVehicle(config.mavlink, vehicle.route.robot + 1, mission, parameters)
+    return MavlinkVehicle(
+        config.mavlink, vehicle.route.robot + 1, mission, parameters, vehicle.command
+    )
 
 
 def fly_vehicle(
@@ -498,8 +596,19 @@ def _parent_gone() -> bool:
     return False
 
 
+def _task_name(mission: Mission, task: int) -> str:
+    """Return a task as the user knows it: ``(a3, m2)``."""
+    t = mission.tasks[task]
+    return f"({mission.sites[t.site].id}, {t.measurement})"
+
+
 def _packet(
-    config: VehicleConfig, core: FlightCore, route: Any, seq: int, wall: float
+    config: VehicleConfig,
+    core: FlightCore,
+    route: Any,
+    seq: int,
+    wall: float,
+    mode: FlightMode = FlightMode.MISSION,
 ) -> TelemetryPacket:
     """Return the packet of the core's only UAV now, sent at Unix time ``wall``: its GPS fix,
     not its true position."""
@@ -525,6 +634,7 @@ def _packet(
         site=core.mission.sites[site].id if site is not None else None,
         stop=leg,
         tasks=tuple(route.stops[leg][1]) if leg < len(route.stops) else (),
+        mode=mode.value,
     )
 
 
