@@ -299,6 +299,7 @@ def _start_page(
     """Start the live supervision page of this run in threads, holding its key in memory;
     return it (None if it fails)."""
     from uavmrta.supervise.live import LiveSupervisor
+    from uavmrta.supervise.replay import find_background
 
     try:
         page = LiveSupervisor(
@@ -310,6 +311,7 @@ def _start_page(
             iface=iface,
             group_id=group_id,
             key=key,
+            background=find_background(plan),
         ).start()
     except OSError as exc:
         err.print(f"supervision page not started ({host}:{http_port}: {exc.strerror or exc})")

@@ -19,6 +19,9 @@ from uavmrta.fleet.transport import DEFAULT_PORT as DEFAULT_GROUP_PORT
 from uavmrta.supervise.server import DEFAULT_PORT
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
+    from uavmrta.planning.mission_plan import MissionPlan
     from uavmrta.supervise.live import LiveSupervisor
 
 
@@ -27,8 +30,8 @@ if TYPE_CHECKING:
     "--replay",
     "replay_dir",
     type=click.Path(file_okay=False),
-    help="A simulation output folder (written by `simulate`, or a `run` objective's flight/) "
-    "to play back; it holds its plan.json.",
+    help="A simulation or fleet output folder (written by `simulate`, `fleet --out`, or a "
+    "`run` objective's flight/) to play back; it holds its plan.json.",
 )
 @click.option(
     "--plan",
@@ -66,11 +69,20 @@ def supervise(
     """Serve a page drawing the mission, each UAV's trail, battery and task, and the clock.
 
     Live (--plan PLAN): the fleet flying PLAN, from its multicast group. Replay (--replay DIR):
-    a simulation's output, with play, pause and speed.
+    a simulation's or a fleet's output, with play, pause and speed. A mission with a
+    background picture has it drawn under the map, read from the mission file's folder (or
+    the plan's).
     """
+    from pathlib import Path
+
     from uavmrta.errors import InputError
     from uavmrta.planning.mission_plan import MissionPlan
-    from uavmrta.supervise.replay import find_plan, replay_document, scene_document
+    from uavmrta.supervise.replay import (
+        background_files,
+        find_plan,
+        replay_document,
+        scene_document,
+    )
     from uavmrta.supervise.server import SupervisionServer
 
     server: SupervisionServer | LiveSupervisor
@@ -80,6 +92,7 @@ def supervise(
         from uavmrta.supervise.live import LiveSupervisor
 
         plan, _ = MissionPlan.load_flyable(plan_path, "supervised")
+        background = _background(plan, Path(plan_path).parent)
         key = load_key_file(key_file) if key_file is not None else None
         if key is None:
             err.print(
@@ -97,6 +110,7 @@ def supervise(
                 iface=iface,
                 group_id=fleet_id,
                 key=key,
+                background=background,
             )
         except OSError as exc:
             raise InputError(
@@ -108,14 +122,18 @@ def supervise(
         if key_file is not None:
             raise click.UsageError("--key-file is for live supervision (--plan), not --replay")
         replay = replay_document(replay_dir)
-        plan, _ = MissionPlan.load_flyable(plan_path or find_plan(replay_dir), "supervised")
+        found = Path(plan_path) if plan_path is not None else find_plan(replay_dir)
+        plan, _ = MissionPlan.load_flyable(found, "supervised")
+        background = _background(plan, found.parent, replay_dir)
         documents = {
-            "scene": scene_document(plan),
+            "scene": scene_document(plan, background=background is not None),
             "replay": replay,
             "session": {"mode": "replay"},
         }
         try:
-            server = SupervisionServer(documents, host=host, port=port)
+            server = SupervisionServer(
+                documents, host=host, port=port, files=background_files(background)
+            )
         except OSError as exc:
             raise InputError(f"cannot listen on {host}:{port}: {exc.strerror}") from None
         what = f"replay of {replay_dir}"
@@ -126,3 +144,16 @@ def supervise(
         pass
     finally:
         server.stop()
+
+
+def _background(plan: MissionPlan, *folders: str | Path) -> tuple[bytes, str] | None:
+    """Return the plan's background picture (`find_background`), saying on the console when
+    the mission names one that cannot be served."""
+    from uavmrta.supervise.replay import find_background
+
+    mission = plan.mission
+    named = mission is not None and isinstance(mission.document.get("background"), dict)
+    found = find_background(plan, *folders)
+    if named and found is None:
+        err.print("the mission's background picture cannot be read: the map is drawn without it")
+    return found

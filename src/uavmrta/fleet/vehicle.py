@@ -461,11 +461,15 @@ class Vehicle:
                 "mode": self.mode.value,
                 "commands": self.command_log,
                 "abandoned": [
-                    {"task": k, "name": _task_name(self.mission, k), "t_s": a.t_s,
-                     "reason": a.reason}
+                    {
+                        "task": k,
+                        "name": _task_name(self.mission, k),
+                        "t_s": a.t_s,
+                        "reason": a.reason,
+                    }
                     for a in self.abandoned
                     for k in a.tasks
-                ],  # fmt: skip
+                ],
             }
         )
         write_json_atomic(self.out / "vehicle.json", robot)

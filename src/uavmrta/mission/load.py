@@ -39,6 +39,7 @@ from uavmrta.mission.model import (
     Site,
 )
 from uavmrta.mission.schema import (
+    MAX_BACKGROUND_BYTES,
     MAX_MAP_CELLS,
     UNION_TAGS,
     AirframeSpec,
@@ -272,6 +273,12 @@ def build_mission(
 
     raw = spec.model_dump(mode="python")
     base_blocked = _base_map(spec.map, base_dir or Path.cwd(), lines, fail)
+    if spec.background is not None and base_dir is not None:
+        # Checked where the file is read from (a plan's embedded mission has no folder).
+        try:
+            read_background_image(base_dir, spec.background.image)
+        except ValueError as exc:
+            raise fail(str(exc), ["background", "image"]) from None
     ny, nx = base_blocked.shape
     blocked = base_blocked.copy()
     circles: list[CircleArea] = []
@@ -572,6 +579,42 @@ def _base_map(spec: MapSpec, base_dir: Path, lines: _LineIndex, fail: Any) -> ND
             ["map", "size"],
         )
     return mask
+
+
+#: The first bytes of the background images accepted, and their media types.
+BACKGROUND_MAGIC = {b"\x89PNG\r\n\x1a\n": "image/png", b"\xff\xd8\xff": "image/jpeg"}
+
+
+def read_background_image(folder: str | Path, image: str) -> tuple[bytes, str]:
+    """Return the bytes and media type of a mission's background image ``image`` (its
+    ``background.image``), a file inside ``folder`` (the mission file's).
+
+    Raises:
+        ValueError: the path leaves the folder (absolute, ``..``, a symbolic link out), the
+            file is missing or larger than `MAX_BACKGROUND_BYTES`, or it is not a PNG or JPEG
+            by its first bytes; the message says which.
+    """
+    base = Path(folder).resolve()
+    path = (base / image).resolve()
+    if not path.is_relative_to(base):
+        raise ValueError(
+            f"background image {image!r} is outside the mission's folder {str(base)!r}"
+        )
+    try:
+        with path.open("rb") as fh:
+            data = fh.read(MAX_BACKGROUND_BYTES + 1)
+    except FileNotFoundError:
+        raise ValueError(f"background image {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise ValueError(f"cannot read background image {str(path)!r}: {exc.strerror}") from None
+    if len(data) > MAX_BACKGROUND_BYTES:
+        raise ValueError(
+            f"background image {str(path)!r} is larger than {MAX_BACKGROUND_BYTES} bytes"
+        )
+    media = next((kind for magic, kind in BACKGROUND_MAGIC.items() if data.startswith(magic)), None)
+    if media is None:
+        raise ValueError(f"background image {str(path)!r} is neither a PNG nor a JPEG file")
+    return data, media
 
 
 def _image_mask(spec: MapSpec, base_dir: Path, fail: Any) -> NDArray[np.bool_]:

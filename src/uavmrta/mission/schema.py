@@ -358,6 +358,38 @@ class WindSpec(_Strict):
     )
 
 
+#: Largest background image a mission may name, bytes (an orthophoto of a site, not a city).
+MAX_BACKGROUND_BYTES = 16 * 1024 * 1024
+Latitude = Annotated[float, Field(ge=-90, le=90)]
+Longitude = Annotated[float, Field(ge=-180, le=180)]
+
+
+class BackgroundSpec(_Strict):
+    """A georeferenced picture (an orthophoto, a site plan) the supervision page draws under
+    the map: a local file, served by the page's own server, never fetched from the internet."""
+
+    image: str = Field(
+        min_length=1,
+        max_length=255,
+        description="PNG or JPEG file inside the mission file's folder, relative to it, at most "
+        f"{MAX_BACKGROUND_BYTES // (1024 * 1024)} MiB.",
+    )
+    bounds: tuple[tuple[Latitude, Longitude], tuple[Latitude, Longitude]] = Field(
+        description="[[south, west], [north, east]]: WGS-84 degrees of the image's south-west "
+        "and north-east corners (north up, no rotation)."
+    )
+
+    @field_validator("bounds")
+    @classmethod
+    def _ordered(
+        cls, bounds: tuple[tuple[float, float], tuple[float, float]]
+    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        (south, west), (north, east) = bounds
+        if not (north > south and east > west):
+            raise ValueError("the second corner must be north-east of the first")
+        return bounds
+
+
 class MissionSpec(_Strict):
     """A whole mission file."""
 
@@ -372,6 +404,9 @@ class MissionSpec(_Strict):
     fleet: FleetSpec | None = None
     robots: list[RobotSpec] = Field(min_length=1)
     wind: WindSpec | None = Field(None, description="Mean wind; none: calm air.")
+    background: BackgroundSpec | None = Field(
+        None, description="Picture under the supervision page's map; none: a plain map."
+    )
     meta: dict[str, Any] | None = Field(
         None,
         description="Free-form: what made the file (a generator's arguments, say); kept, ignored.",

@@ -17,6 +17,11 @@ the inspection of that stop ends, so every task of the plan's stops before the p
 ``stop`` is done, at the mission time of the first packet that shows it. That survives lost
 packets: no single packet needs to arrive.
 
+A UAV whose packets say ``mode`` ``return`` was commanded home by a ground station: the tasks
+of its stops not yet done are **abandoned** (listed, not re-allocated). Its battery: the last
+reading it sent airborne is held once it has landed (``done``), as in a replay
+(`uavmrta.supervise.replay`: the voltage-based reading recovers at rest), with ``landed`` set.
+
 The mission clock is the newest packet time heard. `LiveFeed` reads a `Transport` (the
 fleet's `MulticastTransport`, or a `LocalBus` endpoint in tests) into a `LiveState` in a
 thread; `LiveSupervisor` serves the page with `/api/live` (the snapshot, JSON) and
@@ -48,7 +53,7 @@ from uavmrta.fleet.transport import (
 from uavmrta.mission.geo import GeoOrigin, geodetic_to_enu
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.sim.simulator import plan_routes
-from uavmrta.supervise.replay import FORMAT, VERSION, scene_document
+from uavmrta.supervise.replay import FORMAT, VERSION, background_files, scene_document
 from uavmrta.supervise.server import DEFAULT_HOST, SupervisionServer
 from uavmrta.supervise.server import DEFAULT_PORT as DEFAULT_HTTP_PORT
 
@@ -78,6 +83,7 @@ class _Uav:
     heard_wall: float = 0.0
     done_stops: int = 0
     trail: list[tuple[float, float, float]] = field(default_factory=list)
+    flight_battery: float | None = None  # the last reading sent airborne, %
 
 
 def motion(vel_enu: tuple[float, float, float]) -> dict[str, float | None]:
@@ -256,6 +262,8 @@ class LiveState:
     def _keep(self, uav: _Uav, packet: TelemetryPacket, wall: float) -> None:
         e, n, u = geodetic_to_enu(packet.lat, packet.lon, packet.alt, self.origin)
         uav.packet, uav.enu, uav.heard_wall = packet, (float(e), float(n), float(u)), wall
+        if packet.airborne:
+            uav.flight_battery = packet.battery
         self.t = max(self.t, packet.t)
         if not uav.trail or packet.t - uav.trail[-1][0] >= TRAIL_STEP_S:
             uav.trail.append((round(packet.t, 2), round(uav.enu[0], 2), round(uav.enu[1], 2)))
@@ -304,6 +312,13 @@ class LiveState:
                 entry: dict[str, Any] = {"id": uav.robot, "index": uav.index}
                 entry["status"] = self._status(uav, wall)
                 if p is not None:
+                    landed = p.state == "done" and uav.flight_battery is not None
+                    battery = uav.flight_battery if landed else p.battery
+                    abandoned = (
+                        [k for _, tasks, _ in uav.stops[uav.done_stops :] for k in tasks]
+                        if p.mode == "return"
+                        else []
+                    )
                     entry.update(
                         {
                             "t": p.t,
@@ -313,7 +328,10 @@ class LiveState:
                             **motion(p.vel_enu),
                             "lat": p.lat,
                             "lon": p.lon,
-                            "battery": round(p.battery, 1),
+                            "battery": round(battery if battery is not None else p.battery, 1),
+                            "landed": landed,
+                            "mode": p.mode,
+                            "abandoned": abandoned,
                             "airborne": p.airborne,
                             "state": p.state,
                             "site": p.site,
@@ -396,10 +414,12 @@ class LiveSupervisor:
         group_id: str | None = None,
         timeout_s: float = DEFAULT_TIMEOUT_S,
         key: PacketKey | None = None,
+        background: tuple[bytes, str] | None = None,
     ) -> None:
         """Join the mesh (``transport``, or the multicast group ``group:group_port`` on
         ``iface``) and bind the page's server to ``host:port``; ``key`` is the fleet's
-        (`LiveState`: None believes no packet).
+        (`LiveState`: None believes no packet); ``background`` the mission's picture, its
+        bytes and media type (`uavmrta.supervise.replay.find_background`), served from memory.
 
         Raises:
             OSError: the group cannot be joined or the port bound.
@@ -409,11 +429,15 @@ class LiveSupervisor:
             transport = MulticastTransport(group, group_port, iface=iface)
         try:
             self.server = SupervisionServer(
-                {"scene": scene_document(plan), "session": {"mode": "live"}},
+                {
+                    "scene": scene_document(plan, background=background is not None),
+                    "session": {"mode": "live"},
+                },
                 host=host,
                 port=port,
                 dynamic={"live": lambda: self.state.snapshot(trails=True)},
                 streams={"events": self.state.events},
+                files=background_files(background),
             )
         except OSError:
             transport.close()

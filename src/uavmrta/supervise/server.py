@@ -222,10 +222,14 @@ class SupervisionServer:
         streams: Mapping[str, Stream] | None = None,
         max_connections: int = MAX_CONNECTIONS,
         timeout_s: float = REQUEST_TIMEOUT_S,
+        files: Mapping[str, Resource] | None = None,
     ) -> None:
         """Bind ``host:port`` with the routes of ``documents`` (fixed JSON), ``dynamic`` (JSON
-        computed per request) and ``streams`` (server-sent events), each at ``/api/<name>``."""
+        computed per request), ``streams`` (server-sent events) and ``files`` (fixed bodies
+        held in memory, such as the background picture), each at ``/api/<name>``."""
         routes: dict[str, Resource | Dynamic] = dict(page_routes(documents))
+        for name, resource in (files or {}).items():
+            routes[f"/api/{name}"] = resource
         for name, make in (dynamic or {}).items():
             routes[f"/api/{name}"] = make
         paths = {f"/api/{name}": events for name, events in (streams or {}).items()}

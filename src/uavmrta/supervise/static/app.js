@@ -71,6 +71,7 @@ function drawScene(scene) {
   document.getElementById("world").setAttribute("transform", `translate(0 ${height}) scale(1 -1)`);
   const cells = document.getElementById("cells");
   el("rect", { class: "cell-free", x: 0, y: 0, width, height }, cells);
+  drawBackground(scene.background);
   g.rows.forEach((row, r) => {
     const y = (g.ny - 1 - r) * g.cell_size;  // rows are north first
     let x = 0;
@@ -127,6 +128,18 @@ function drawScene(scene) {
     swatch(c, li);
     li.appendChild(document.createTextNode(text));
   }
+}
+
+// The mission's georeferenced picture under the map (its corners in ENU metres), served by
+// this page's own server; the world group is flipped north up, so the picture is flipped back.
+function drawBackground(background) {
+  if (!background) return;
+  const group = document.getElementById("background");
+  const { west, south, east, north } = background;
+  el("image", { id: "background-image", href: background.url, x: west, y: -north,
+                width: east - west, height: north - south, preserveAspectRatio: "none",
+                transform: "scale(1 -1)" }, group);
+  document.body.classList.add("has-background");
 }
 
 // A scale bar (1, 2 or 5 x 10^k metres, at most a quarter of the map) at the bottom left and a
@@ -204,8 +217,10 @@ function buildPage(scene, ids, mode) {
   for (const task of scene.tasks) (tasksOfSite[task.site] = tasksOfSite[task.site] || []).push(task.index);
 
   function paint(frame) {
-    const done = frame.done;
-    taskItems.forEach((li, k) => { li.className = done.has(k) ? "done" : "pending"; });
+    const done = frame.done, abandoned = frame.abandoned || new Set();
+    taskItems.forEach((li, k) => {
+      li.className = done.has(k) ? "done" : (abandoned.has(k) ? "abandoned" : "pending");
+    });
     document.getElementById("task-count").textContent = `${done.size}/${scene.tasks.length} done`;
     for (const [site, tasks] of Object.entries(tasksOfSite)) {
       siteGroups[site].classList.toggle("done", tasks.every((k) => done.has(k)));
@@ -218,7 +233,9 @@ function buildPage(scene, ids, mode) {
       r.marker.setAttribute("cx", f.east.toFixed(2));
       r.marker.setAttribute("cy", f.north.toFixed(2));
       r.trail.setAttribute("points", f.trail.map((p) => `${p[0]},${p[1]}`).join(" "));
-      r.cells[1].textContent = `${f.battery.toFixed(1)} %`;
+      // Landed: the last reading in flight, not the voltage-based one recovering at rest.
+      r.cells[1].textContent = `${f.battery.toFixed(1)} %${f.landed ? " (at landing)" : ""}`;
+      r.cells[1].classList.toggle("at-rest", Boolean(f.landed));
       r.cells[2].textContent = f.alt === undefined ? "-" : `${f.alt.toFixed(1)} m`;
       r.cells[3].textContent = f.speed === undefined ? "-" : `${f.speed.toFixed(1)} m/s`;
       r.cells[4].textContent = f.heading === undefined || f.heading === null ? "-" : `${Math.round(f.heading) % 360}\u00b0`;
@@ -254,7 +271,19 @@ function replayAlerts(scene, replay) {
   for (const [n, r] of (replay.reallocations || []).entries()) {
     alerts.push({ key: `reallocation:${n}`, t: r.t, kind: "reallocation", text: r.text });
   }
+  const names = Object.fromEntries(scene.tasks.map((task) => [task.index, `${task.site} ${task.measurement}`]));
+  const byReturn = {};
+  for (const a of replay.abandoned || []) (byReturn[`${a.robot}@${a.t}`] = byReturn[`${a.robot}@${a.t}`] || { ...a, tasks: [] }).tasks.push(a.task);
+  for (const [key, a] of Object.entries(byReturn)) {
+    alerts.push({ key: `return:${key}`, t: a.t, kind: "return", text: returnText(a.robot, a.tasks, names) });
+  }
   return alerts;
+}
+
+// A commanded return to launch: the UAV's tasks it drops are reported, not re-allocated.
+function returnText(robot, tasks, names) {
+  const list = tasks.map((k) => names[k]).join(", ");
+  return `${robot} returning to launch (commanded): ${tasks.length} task${tasks.length === 1 ? "" : "s"} abandoned, not re-allocated${list ? `: ${list}` : ""}`;
 }
 
 function setupReplay(scene, replay) {
@@ -276,14 +305,16 @@ function setupReplay(scene, replay) {
       const lost = ended && track.status !== "mission complete";
       const next = (stopsOf[track.id] || []).find((s) => s.tasks.some((k) => !done.has(k)));
       const at = (key) => (track[key] ? track[key][p.i] : undefined);
+      const landed = track.landed_t !== null && track.landed_t !== undefined && t >= track.landed_t;
       return {
-        east: p.east, north: p.north, battery: p.battery, trail, lost,
+        east: p.east, north: p.north, battery: p.battery, trail, lost, landed,
         alt: at("height"), speed: at("speed"), heading: at("heading"),
         task: next ? `${next.site}: ${next.measurements.join(", ")}` : (ended ? "-" : "return to depot"),
         status: lost ? `lost (${track.status})` : (ended ? track.status : (t > 0 ? "flying" : "on the pad")),
       };
     });
-    ui.paint({ t, done, robots, alerts: alerts.filter((a) => a.t <= t) });
+    const abandoned = new Set((replay.abandoned || []).filter((a) => a.t <= t).map((a) => a.task));
+    ui.paint({ t, done, abandoned, robots, alerts: alerts.filter((a) => a.t <= t) });
     seek.value = String(Math.round(1000 * t / Math.max(state.duration, 1e-9)));
     state.frames++;
   }
@@ -316,6 +347,7 @@ function setupReplay(scene, replay) {
 // far, then an `update` ten times a second whose positions extend the trails.
 function setupLive(scene, events) {
   const measurementOf = Object.fromEntries(scene.tasks.map((task) => [task.index, task.measurement]));
+  const names = Object.fromEntries(scene.tasks.map((task) => [task.index, `${task.site} ${task.measurement}`]));
   const state = { t: 0, frames: 0, events: 0, live: null, errors: 0, lastPacketMs: null };
   const reserveOf = Object.fromEntries(scene.robots.map((r) => [r.id, r.reserve_percent]));
   const alerts = new Map();  // key -> {key, t, kind, text}: raised once, kept
@@ -338,6 +370,9 @@ function setupLive(scene, events) {
       const reserve = reserveOf[r.id];
       if (r.battery !== undefined && reserve !== undefined && reserve !== null && r.battery < reserve) {
         raise(`battery:${r.id}`, live.t, "battery", lowBatteryText(r.id, r.battery, reserve));
+      }
+      if (r.mode === "return") {
+        raise(`return:${r.id}`, live.t, "return", returnText(r.id, r.abandoned || [], names));
       }
     });
     for (const reason of DROP_REASONS) {
@@ -369,6 +404,7 @@ function setupLive(scene, events) {
 
   function taskText(r) {
     if (r.state === "done") return "-";
+    if (r.mode === "hold") return "holding (paused)";
     if (r.site === null || r.site === undefined) return r.state === "takeoff" ? "take-off" : "return to depot";
     const what = (r.tasks || []).map((k) => measurementOf[k]).join(", ");
     return `${r.state === "wait" ? "waiting for " : ""}${r.site}: ${what}`;
@@ -384,13 +420,14 @@ function setupLive(scene, events) {
       if (!tail || tail[0] !== r.east || tail[1] !== r.north) trail.push([r.east, r.north]);
       const lost = r.status === "lost";
       return {
-        east: r.east, north: r.north, battery: r.battery, trail, lost, task: taskText(r),
+        east: r.east, north: r.north, battery: r.battery, trail, lost, task: taskText(r), landed: r.landed,
         alt: r.up, speed: r.speed, heading: r.heading,
         status: lost ? `lost (silent ${r.silent_s.toFixed(1)} s)` : r.status,
       };
     });
     takeAlerts(live);
-    ui.paint({ t: live.t, done, robots, alerts: [...alerts.values()] });
+    const abandoned = new Set(live.robots.flatMap((r) => r.abandoned || []));
+    ui.paint({ t: live.t, done, abandoned, robots, alerts: [...alerts.values()] });
     const c = live.counts;
     const dropped = DROP_REASONS.map((k) => `${k} ${c[k] || 0}`);
     document.getElementById("packets").textContent = `accepted ${c.accepted || 0}; dropped: ${dropped.join(", ")}`;
