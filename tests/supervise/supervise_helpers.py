@@ -50,6 +50,8 @@ def telemetry(
     tasks: tuple[int, ...] = (),
     key: PacketKey = KEY,
     wall: float | None = None,
+    mode: str = "mission",
+    airborne: bool | None = None,
 ) -> bytes:
     """Return one encoded telemetry packet of ``uav`` at ENU (east, north, 30 m) of the mission,
     tagged with ``key``, sent at Unix time ``wall`` (None: now)."""
@@ -71,11 +73,12 @@ def telemetry(
         alt=alt,
         vel_enu=(1.0, 0.0, 0.0),
         battery=battery,
-        airborne=state not in ("takeoff", "done"),
+        airborne=state not in ("takeoff", "done") if airborne is None else airborne,
         state=state,
         site=site if state not in ("land", "done") else None,
         stop=stop,
         tasks=tasks,
+        mode=mode,
     ).encode(key)
 
 
@@ -100,3 +103,66 @@ def csp_violations(page: Any) -> list[str]:
         lambda m: "Content Security Policy" in m.text and found.append(m.text),
     )
     return found
+
+
+def png_bytes(width: int = 64, height: int = 48) -> bytes:
+    """Return a small PNG picture (a gradient: a background the tests draw)."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    pixels = np.zeros((height, width, 3), dtype=np.uint8)
+    pixels[..., 0] = np.linspace(0, 255, width, dtype=np.uint8)[None, :]
+    pixels[..., 1] = 120
+    buffer = io.BytesIO()
+    Image.fromarray(pixels).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+#: A small mission (8 x 6 cells of 10 m, two sites, one UAV) that plans and flies in seconds,
+#: with a ``background`` block naming ``site.png`` beside it.
+TINY_MISSION = """\
+version: 1
+name: tiny
+objective: minsum
+map:
+  cell_size: 10.0
+  size: [8, 6]
+  georef: {latitude: 49.5, longitude: 0.1, altitude: 0.0, flight_altitude: 20.0}
+measurements:
+  - {id: m1, name: Gas, color: "#e41a1c"}
+sites:
+  - {id: d, cell: [1, 1], depot: true}
+  - {id: a, cell: [5, 2], measurements: [m1]}
+  - {id: b, cell: [3, 4], measurements: [m1]}
+robots:
+  - {id: r1, sensors: [m1], speed: 5.0}
+"""
+
+
+def tiny_mission(folder: Path, background: str | None = "site.png", bounds: Any = None) -> Path:
+    """Write the tiny mission into ``folder`` (with ``site.png`` and a ``background`` block
+    naming ``background``, unless None) and return its path."""
+    text = TINY_MISSION
+    if background is not None:
+        (folder / "site.png").write_bytes(png_bytes())
+        corners = bounds or [[49.4999, 0.0999], [49.5006, 0.1012]]
+        text += f"background:\n  image: {background}\n  bounds: {json.dumps(corners)}\n"
+    path = folder / "mission.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def tiny_replay(folder: Path) -> tuple[Path, MissionPlan]:
+    """Plan the tiny mission of ``folder`` (brute force), fly it into ``folder / 'flight'``
+    with a copy of the plan; return the replay folder and the plan."""
+    from uavmrta.mission import load_mission
+    from uavmrta.planning.planner import plan_mission
+
+    plan = plan_mission(load_mission(tiny_mission(folder)), solver="brute-force", seed=0)
+    flight = folder / "flight"
+    flight.mkdir()
+    simulate(plan, seed=0).save(flight)
+    plan.save(flight / "plan.json")
+    return flight, plan

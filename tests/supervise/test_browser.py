@@ -71,7 +71,9 @@ def test_the_replay_draws_everything_and_moves(page_url, tmp_path):
             assert all(a != b for a, b in zip(before, after, strict=True)), "every UAV moved"
             page.wait_for_timeout(300)
             assert page.evaluate("window.uavmrta.state.t") == paused_at
-            assert page.text_content("#clock").startswith("T+00:")
+            # the clock shows the paused time (how far past 20 s depends on the host's speed)
+            minutes, seconds = divmod(paused_at, 60.0)
+            assert page.text_content("#clock") == f"T+{int(minutes):02d}:{seconds:04.1f}"
             battery = page.text_content("#uav-table tbody tr td.battery")
             assert battery.endswith("%") and float(battery.split()[0]) < 100
             # altitude, ground speed and heading of the logs, at the paused time

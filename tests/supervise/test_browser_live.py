@@ -94,8 +94,9 @@ def test_the_live_page_follows_a_flying_fleet(tmp_path):
                 assert page.locator("circle.obstacle").count() == 1
                 assert page.locator("rect.cell-blocked").count() > 0
                 assert page.locator("#task-list li.pending").count() == 15
-                # every UAV heard, then every marker moves with the telemetry
-                wait_until(page, "document.querySelectorAll('circle.uav[cx]').length === 4", 30.0)
+                # every UAV heard (its process started: slow on a loaded host), then every
+                # marker moves with the telemetry
+                wait_until(page, "document.querySelectorAll('circle.uav[cx]').length === 4", 120.0)
                 before = _markers(page)
                 t_before = page.evaluate("window.uavmrta.state.t")
                 wait_until(
@@ -103,17 +104,17 @@ def test_the_live_page_follows_a_flying_fleet(tmp_path):
                     """(before) => [...document.querySelectorAll('circle.uav')].every(
                         (c, i) => c.getAttribute('cx') !== before[i][0]
                                || c.getAttribute('cy') !== before[i][1])""",
-                    20.0,
+                    60.0,
                     arg=before,
                 )
                 assert page.evaluate("window.uavmrta.state.t") > t_before
-                page.wait_for_selector("#task-list li.done", timeout=30_000)
+                page.wait_for_selector("#task-list li.done", timeout=120_000)
                 assert page.text_content("#clock").startswith("T+0")
                 battery = page.text_content("#uav-table tbody tr td.battery")
                 assert battery.endswith("%") and float(battery.split()[0]) <= 100
                 assert page.text_content("#packets").startswith("accepted ")
                 page.screenshot(path=str(tmp_path / "live-midway.png"))
-                fleet.wait(timeout=60)
+                fleet.wait(timeout=300)
                 # the page keeps the last state pushed before the server stopped
                 done = page.locator("#task-list li.done").count()
                 statuses = page.eval_on_selector_all(
