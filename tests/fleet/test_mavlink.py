@@ -249,6 +249,19 @@ def _fly_home(station: Station) -> dict[str, Any]:
     return vehicle.finish()
 
 
+def test_return_to_launch_releases_a_paused_uav(station: Station) -> None:
+    station.tick(round(20.0 / station.vehicle.config.dt))
+    pause, rtl = mavlink.MAV_CMD_DO_PAUSE_CONTINUE, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    assert _command(station, pause, 0.0).result == mavlink.MAV_RESULT_ACCEPTED
+    held = _positions(station, 5.0)
+    assert _command(station, rtl).result == mavlink.MAV_RESULT_ACCEPTED
+    station.ask(lambda: None, _mode_beat("return"), most=200)
+    assert _command(station, pause, 1.0).result == mavlink.MAV_RESULT_ACCEPTED  # not held
+    going = _positions(station, 10.0)
+    assert math.dist(going[-1], held[-1]) > 10.0  # flies home, not held
+    assert station.vehicle.mode.value == "return"
+
+
 def test_other_commands(station: Station) -> None:
     ack = _command(station, mavlink.MAV_CMD_REQUEST_MESSAGE, 242.0)  # HOME_POSITION
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED

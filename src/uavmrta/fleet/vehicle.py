@@ -378,7 +378,8 @@ class Vehicle:
             taken = False
         elif word == "return":
             taken = True
-            if self.mode != FlightMode.RETURN:
+            self.commands.resume(i)  # a held UAV is released: it returns now
+            if self.mode != FlightMode.RETURN and self._mode_before_hold != FlightMode.RETURN:
                 abandoned = return_to_launch(core, i)
                 if abandoned is not None:
                     self.abandoned.append(abandoned)
@@ -387,7 +388,7 @@ class Vehicle:
                         "%s: return to launch commanded at t = %.1f s; %d task(s) abandoned",
                         self.route.robot_id, core.t_s, len(abandoned.tasks),
                     )  # fmt: skip
-            self.mode = FlightMode.RETURN
+            self.mode = self._mode_before_hold = FlightMode.RETURN
         elif word == "pause":
             taken = True
             if self.mode != FlightMode.HOLD:
