@@ -65,3 +65,15 @@ def skip_without_multicast() -> None:
     problem = _multicast_problem()
     if problem is not None:
         pytest.skip(f"UDP multicast on 127.0.0.1 unavailable: {problem}")
+
+
+def layered(plan: MissionPlan) -> MissionPlan:
+    """Return ``plan`` with its mission's robots at the fleet's default altitude layers
+    (`uavmrta.fleet.vehicle.flown_routes`): the batch simulator then flies what the fleet flies."""
+    import dataclasses
+
+    from uavmrta.mission.layers import layered_altitudes, with_altitudes
+
+    mission = plan.require_mission("flown")
+    levels = layered_altitudes(mission, [entry.index for entry in plan.flying_robots])
+    return dataclasses.replace(plan, mission=with_altitudes(mission, levels))

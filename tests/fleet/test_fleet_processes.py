@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import os
 import signal
@@ -24,6 +25,7 @@ from fleet_support import (
     OTHER_KEY,
     PACKET,
     free_udp_port,
+    layered,
     minmax_plan,
     skip_without_multicast,
 )
@@ -256,7 +258,9 @@ def test_mavlink_stream_decodes_into_positions_and_battery(
             by_system.setdefault(msg.get_srcSystem(), []).append(msg)
     index = {r.id: r.index for r in plan.robots}
     assert set(by_system) == {index[k] + 1 for k in summary["robots"]}
-    altitude = plan.to_document()["mission"]["map"]["georef"].get("flight_altitude")
+    levels = sorted(summary["altitudes_m"].values())
+    base = plan.to_document()["mission"]["map"]["georef"].get("flight_altitude")
+    assert levels[0] == base and all(b - a >= 5.0 - 1e-9 for a, b in itertools.pairwise(levels))
     for robot in summary["robots"]:
         msgs = by_system[index[robot] + 1]
         kinds = {m.get_type() for m in msgs}
@@ -289,8 +293,8 @@ def test_mavlink_stream_decodes_into_positions_and_battery(
         assert matched >= 5 and matched >= 3.0 * span_s, (matched, span_s)
         print(f"{robot}: {matched} positions, {len(msgs)} MAVLink messages")
         heights = [m.relative_alt / 1e3 for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"]
-        if altitude is not None:
-            assert max(heights) == pytest.approx(altitude, abs=3.0)
+        # each UAV at its altitude layer (the fleet's default, as the export's)
+        assert max(heights) == pytest.approx(summary["altitudes_m"][robot], abs=3.0)
         final = [m for m in msgs if m.get_type() == "BATTERY_STATUS"][-1]
         assert final.battery_remaining < 100
         # Numbered as the exported items (1 Hz of wall time: not every item is seen), in order.
@@ -314,7 +318,7 @@ def test_batch_and_fleet_fly_the_same_costs(
     full_run: Any, plan: MissionPlan, tmp_path: Path
 ) -> None:
     summary, out, _, _ = full_run
-    batch = simulate(plan, seed=0)
+    batch = simulate(layered(plan), seed=0)  # at the fleet's altitude layers
     legs: dict[str, list[float]] = {}
     for leg in batch.legs:
         if leg.kind == "transit":

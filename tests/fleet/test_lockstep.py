@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from fleet_support import KEY, WALL
+from fleet_support import KEY, WALL, layered
 from fleet_support import minmax_plan as solved_minmax_plan
 
 from uavmrta.cli.fleet import packets_line
@@ -94,7 +94,8 @@ def test_one_site_at_a_time_across_vehicles(lockstep: Any) -> None:
 
 
 def test_lockstep_costs_match_the_batch_simulator(lockstep: Any, minmax_plan: MissionPlan) -> None:
-    batch = simulate(minmax_plan, seed=0).summary["robots"]
+    # The batch simulator flying the fleet's altitude layers (set in the mission it is given).
+    batch = simulate(layered(minmax_plan), seed=0).summary["robots"]
     robots, _, _ = lockstep
     by_id = dict(zip(batch, robots, strict=True))
     for k, r in by_id.items():
