@@ -329,3 +329,17 @@ def test_hostile_messages_are_counted_never_raised(station: Station) -> None:
         lambda: station.gcs.mav.mission_request_list_send(1, 1), _of("MISSION_COUNT")
     )
     assert count.count > 0  # still answering
+
+
+def test_mission_current_never_runs_backwards(station: Station) -> None:
+    progress = station.vehicle._progress
+    assert progress is not None
+    # Waypoint 0: back over the leg's first point (a re-shortcut that saw no later waypoint),
+    # still the item that left the UAV there: never a later item than the next waypoint's.
+    assert progress.current("transit", 0, 0) == progress.takeoff
+    for leg in range(1, len(progress.legs)):
+        seqs, _ = progress.legs[leg]
+        back = progress.current("transit", leg, 0)
+        assert back == progress.legs[leg - 1][1]
+        ahead = [progress.current("transit", leg, w) for w in range(1, len(seqs) + 1)]
+        assert all(back < s for s in [*ahead, progress.current("inspect", leg, 0)])

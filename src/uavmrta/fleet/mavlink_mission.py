@@ -143,6 +143,10 @@ class MissionProgress:
         if state in ("land", "done") or not 0 <= leg < len(self.legs):
             return self.home
         seqs, end = self.legs[leg]
+        if state in ("transit", "wait") and waypoint == 0:
+            # Back over the leg's first point (a re-shortcut that saw no later waypoint): the
+            # item that left the UAV there, the previous stop's or the take-off.
+            return self.legs[leg - 1][1] if leg > 0 else self.takeoff
         if state in ("transit", "wait") and 1 <= waypoint <= len(seqs):
             return seqs[waypoint - 1]
         return end
