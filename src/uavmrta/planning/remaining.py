@@ -47,6 +47,7 @@ from uavmrta.planning.mission_problem import cost_per_wh
 from uavmrta.planning.plan import Plan
 from uavmrta.planning.planner import solve
 from uavmrta.planning.problem import Objective, ProblemData
+from uavmrta.planning.task_exchange import exchange
 
 #: ga-lns settings of an in-flight re-plan: bounded by work, not by a clock, so that the same
 #: seed gives the same re-plan however loaded the machine is; small, as the UAVs fly on.
@@ -148,21 +149,31 @@ def replan_remaining(
             task_site=problem.task_site[kept], task_measurement=problem.task_measurement[kept]
         )
         outcome = auction(solvable, loss=loss, seed=seed)
-        won = [n for n, k in enumerate(outcome.plan.assignment) if k != NOBODY]
+        allocation = outcome.plan
+        improved = None
+        if outcome.agreed:  # the transfers start from an allocation every UAV holds
+            improved = exchange(solvable, outcome.plan, loss=loss, seed=seed)
+            allocation = improved.plan
+        won = [n for n, k in enumerate(allocation.assignment) if k != NOBODY]
         report = check_plan(
             solvable.replaced(
                 task_site=solvable.task_site[won], task_measurement=solvable.task_measurement[won]
             ),
-            Plan.of(outcome.plan.routes, [outcome.plan.assignment[n] for n in won]),
+            Plan.of(allocation.routes, [allocation.assignment[n] for n in won]),
         )
         if report.violations:  # a bug of the auction, never a plan to fly
             raise AssertionError(f"the auction's plan breaks {report.violations}")
         consensus = {
-            "agreed": outcome.agreed, "rounds": outcome.rounds,
-            "messages": outcome.messages, "dropped": outcome.dropped,
+            "agreed": outcome.agreed and (improved is None or improved.agreed),
+            "rounds": outcome.rounds + (0 if improved is None else improved.rounds),
+            "auction_rounds": outcome.rounds,
+            "exchange_rounds": None if improved is None else improved.rounds,
+            "transfers": None if improved is None else improved.transfers,
+            "messages": outcome.messages + (0 if improved is None else improved.messages),
+            "dropped": outcome.dropped + (0 if improved is None else improved.dropped),
         }  # fmt: skip
-        routes_local = list(outcome.plan.routes)
-        for n, k in enumerate(outcome.plan.assignment):
+        routes_local = list(allocation.routes)
+        for n, k in enumerate(allocation.assignment):
             if k == NOBODY:
                 undone[pending[kept[n]].key] = "no survivor could bid for it within its budget"
             else:
