@@ -37,6 +37,7 @@ import numpy as np
 from uavmrta.mission.events import MissionEvent
 from uavmrta.mission.model import Cell, Grid
 from uavmrta.planning.remaining import PendingTask, Survivor, replan_remaining
+from uavmrta.sim.endurance import Endurance, StopAhead, check_endurance, climb_left, remaining_path
 from uavmrta.sim.mission_state import ExitStatus, Phase
 from uavmrta.sim.route import rerouted
 
@@ -91,6 +92,10 @@ class EventRunner:
         self.grid: Grid = mission.grid
         self.applied: list[dict[str, Any]] = []
         self.reallocations: list[dict[str, Any]] = []
+        #: the endurance give-ups (`uavmrta.sim.endurance`) and the task keys given up
+        self.give_ups: list[dict[str, Any]] = []
+        self.given_up: set[int] = set()
+        self._giving_up: set[int] = set()
 
     def apply_due(self) -> None:
         """Apply every event whose time has come (at or before the core's time)."""
@@ -108,6 +113,7 @@ class EventRunner:
         summary["replan"] = self.replan
         summary["events"] = self.applied
         summary["reallocations"] = self.reallocations
+        summary["give_ups"] = self.give_ups
         summary["undone"] = [
             {"task": self.task_name(key), "reason": self._why_undone(key)}
             for key in self.tasks
@@ -147,12 +153,93 @@ class EventRunner:
             for x, y in event.cells:
                 mask[y, x] = True
             self.grid = dataclasses.replace(self.grid, blocked=mask)
+        given_up = self._check_endurance(t)
+        if given_up:
+            what = f"{what}; {given_up}"
         if self.replan != "none":
             self._reallocate(what, t)
+        elif given_up:
+            for i in self._giving_up:  # each re-orders what it kept, on its own
+                self._reallocate(what, t, only=i)
+        self._giving_up = set()
 
-    def _reallocate(self, trigger: str, t: float) -> None:
+    def _check_endurance(self, t: float) -> str:
+        """Run every flying UAV's endurance check (`uavmrta.sim.endurance`): a UAV whose rest
+        of route plus return does not fit its battery above the reserve gives up stops; their
+        tasks become pending. Return the give-ups in words ('' for none)."""
+        core, ms, mission = self.core, self.core.state, self.mission
+        words = []
+        for i, route in enumerate(core.routes):
+            if ms.status[i] is not None or ms.resume_leg(i) is None:
+                continue
+            check = self._endurance_of(i)
+            if not check.given_up:
+                continue
+            keys = [key for stop in check.given_up for key in stop.tasks]
+            self._giving_up.add(i)
+            self.given_up.update(keys)
+            names = ", ".join(self.task_name(key) for key in keys)
+            reason = (
+                f"given up by {route.robot_id} at t = {t:.1f} s: its rest of route needed "
+                f"{check.needed_wh:.1f} Wh with the margin, {check.available_wh:.1f} Wh above "
+                "its reserve"
+            )
+            for key in keys:
+                self.reasons[key] = reason
+            self.give_ups.append(
+                {"t_s": round(t, 2), "robot": route.robot_id,
+                 "tasks": [self.task_name(key) for key in keys],
+                 "needed_wh": round(check.needed_wh, 2),
+                 "available_wh": round(check.available_wh, 2)}
+            )  # fmt: skip
+            logger.info("t = %.1f s: %s gives up %s", t, route.robot_id, names)
+            words.append(f"{route.robot_id} gives up {names}")
+        del mission
+        return "; ".join(words)
+
+    def _endurance_of(self, i: int) -> Endurance:
+        # UAV i's endurance check, from its position, its route ahead and its battery.
+        core, ms, route = self.core, self.core.state, self.core.routes[i]
+        robot = self.mission.robots[route.robot]
+        position = np.asarray(core.dynamics.measured_position[i], dtype=float)
+        xy = position[:2]
+        phase, leg = int(ms.phase[i]), int(ms.leg[i])
+        grid = self.mission.grid
+        altitude = (
+            robot.altitude if robot.altitude is not None else self.mission.georef.flight_altitude
+        )
+        climb = 0.0
+        stops: list[StopAhead] = []
+        start = xy
+        if phase == Phase.TAKEOFF:
+            first, climb = 0, climb_left(altitude, float(position[2]))
+            start = np.asarray(route.pad, dtype=float)[:2]
+        elif phase == Phase.TRANSIT:
+            first = leg
+        else:  # at a site: the stop it is at, then the rest
+            site = route.stops[leg][0]
+            centre = np.array(grid.centre_m(self.mission.sites[site].cell))
+            stops.append(StopAhead(site, route.stops[leg][1], centre, centre[None, :], True))
+            first, start = leg + 1, centre
+        for n in range(first, len(route.stops)):
+            site, tasks, _ = route.stops[n]
+            path = route.legs[n].waypoints
+            if n == leg and phase == Phase.TRANSIT:
+                path = remaining_path(path, xy)
+            centre = np.array(grid.centre_m(self.mission.sites[site].cell))
+            stops.append(StopAhead(site, tuple(tasks), centre, path, False))
+        home = route.legs[len(route.stops)].waypoints
+        if phase == Phase.TRANSIT and leg == len(route.stops):
+            home = remaining_path(home, xy)
+        return check_endurance(
+            robot, stops, home, start, self.core.state.contours, core.params, altitude,
+            self._energy_left_wh(i), climb,
+        )  # fmt: skip
+
+    def _reallocate(self, trigger: str, t: float, only: int | None = None) -> None:
         """Re-plan the remaining problem once (central, or the survivors' auction) and fly
-        the survivors' new routes."""
+        the survivors' new routes. ``only``: UAV ``only`` alone re-orders the tasks it holds
+        and has not given up, on its own (``--replan none`` after a give-up)."""
         core, ms, mission = self.core, self.core.state, self.mission
         done = {e.task for e in ms.events}
         position = core.dynamics.measured_position
@@ -162,7 +249,7 @@ class EventRunner:
         committed: set[int] = set()
         for i, route in enumerate(core.routes):
             keep = ms.resume_leg(i) if ms.status[i] is None else None
-            if keep is None:
+            if keep is None or (only is not None and i != only):
                 continue
             committed.update(t for _, tasks, _ in route.stops[:keep] for t in tasks)
             cell, start_xy, origin = self._start_of(i, position[i])
@@ -173,7 +260,9 @@ class EventRunner:
         pending = [
             PendingTask(key, site, q)
             for key, (site, q) in self.tasks.items()
-            if key not in done and key not in committed
+            if key not in done
+            and key not in committed
+            and (only is None or (self.owner.get(key) == only and key not in self.given_up))
         ]
         replan = replan_remaining(
             mission,
@@ -182,8 +271,8 @@ class EventRunner:
             objective=self.objective,
             blocked=self.blocked,
             seed=self.seed + len(self.reallocations),
-            method="cbba" if self.replan == "decentralised" else "ga-lns",
-            loss=self.mesh_loss,
+            method="cbba" if self.replan == "decentralised" or only is not None else "ga-lns",
+            loss=self.mesh_loss if only is None else 0.0,
         )
         energy = core.battery.energy_used_wh
         new_owner: dict[int, int | None] = {task.key: None for task in pending}
@@ -200,6 +289,8 @@ class EventRunner:
             )  # fmt: skip
             ms.replace_route(i, route, position[i], t, float(energy[i]))
         moved = []
+        if only is not None:  # the tasks it gave up stay with nobody
+            new_owner.update(dict.fromkeys(k for k in self.given_up if self.owner.get(k) == only))
         for key, owner in new_owner.items():
             if owner != self.owner.get(key):
                 moved.append(
@@ -209,6 +300,7 @@ class EventRunner:
             self.owner[key] = owner
             if owner is not None:
                 self.reasons.pop(key, None)
+                self.given_up.discard(key)
         for key, reason in replan.undone.items():
             self.reasons[key] = f"no UAV left flying can do it after '{trigger}': {reason}"
         self.reallocations.append(
