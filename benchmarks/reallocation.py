@@ -11,8 +11,8 @@ Parts (``--part``, several with commas):
 - ``ratio``: the same plan, ``--seeds`` seeds; seed s loses a random UAV at a random time
   (uniform over 5-95 % of its route), flown both ways with sim seed s: decentralised makespan
   over central (mean, worst), every task performed.
-- ``random``: ``--runs`` random missions (`benchmarks/planning.py`'s generator on a 60 x 60
-  grid, 10-30 sites, 3-8 robots, MinMax plan), each with one random UAV lost at a random time,
+- ``random``: ``--runs`` random missions (`random_mission`: 40 x 40 cells of 10 m, 10-30
+  sites, 3-8 robots, MinMax plan), each with one random UAV lost at a random time,
   flown decentralised: the share of runs in which every task some survivor can still do (not
   reported undone by the re-plan) is performed, and whether every undone task is named.
 - ``consensus``: the ratio part's first seeds flown decentralised at 0, 10 and 30 % loss:
@@ -27,7 +27,6 @@ import argparse
 import logging
 import os
 import platform
-import sys
 import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
@@ -36,14 +35,15 @@ from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(__file__))
-from planning import random_mission
-from uavmrta.errors import MissionError
+from uavmrta.errors import InfeasibleError, MissionError
 from uavmrta.mission import example_path, load_mission
 from uavmrta.mission.events import MissionEvent, parse_events
 from uavmrta.mission.load import build_mission
+from uavmrta.mission.schema import MissionSpec
 from uavmrta.planning.mission_plan import MissionPlan
 from uavmrta.planning.planner import plan_mission
+from uavmrta.planning.remaining import REPLAN_OPTIONS
+from uavmrta.sim.predict import predict_flight
 from uavmrta.sim.simulator import simulate
 
 _PLAN: MissionPlan | None = None
@@ -155,25 +155,83 @@ def ratio_task(args: tuple[int, str, float]) -> Flown:
                loss)  # fmt: skip
 
 
+def random_mission(seed: int, sites: int, tasks: int, robots: int, size: int = 40) -> MissionSpec:
+    """Return a random grid mission (10 m cells, ``size`` x ``size``, 8 random circular
+    obstacles, two or three measurements per site out of four, each robot two or three
+    sensors): `benchmarks/planning.py`'s generator on a map small enough to fly hundreds of
+    times (its 40 obstacles wall a small map in)."""
+    rng = np.random.default_rng([seed, 40])
+    obstacles = [
+        {"circle": [float(x), float(y)], "radius": float(r), "units": "cells"}
+        for x, y, r in zip(
+            rng.uniform(5, size - 5, 8), rng.uniform(5, size - 5, 8), rng.uniform(1, 3, 8),
+            strict=True,
+        )
+    ]  # fmt: skip
+    blocked = np.zeros((size, size), dtype=bool)
+    ys, xs = np.mgrid[0:size, 0:size]
+    for o in obstacles:
+        blocked |= (xs - o["circle"][0]) ** 2 + (ys - o["circle"][1]) ** 2 <= (o["radius"] + 1) ** 2
+    free = np.flatnonzero(~blocked.ravel())
+    cells = rng.choice(free, size=sites, replace=False)
+    measurements = ["m1", "m2", "m3", "m4"]
+    per_site = np.full(sites - 1, tasks // (sites - 1))
+    per_site[: tasks - per_site.sum()] += 1
+    depot = {"id": "depot", "cell": [int(cells[0] % size), int(cells[0] // size)], "depot": True}
+    site_list: list[dict[str, Any]] = [depot]
+    for n, count in enumerate(per_site):
+        chosen = sorted(rng.choice(4, size=int(min(count, 4)), replace=False).tolist())
+        c = cells[n + 1]
+        site_list.append(
+            {"id": f"s{n + 1}", "cell": [int(c % size), int(c // size)],
+             "measurements": [measurements[q] for q in chosen]}
+        )  # fmt: skip
+    robot_list = []
+    for k in range(robots):
+        sensors = sorted(rng.choice(4, size=int(rng.integers(2, 4)), replace=False).tolist())
+        if k < 4:
+            sensors = sorted({*sensors, k})  # every measurement type has a carrier
+        robot_list.append(
+            {"id": f"r{k + 1}", "sensors": [measurements[q] for q in sensors],
+             "cost_factor": float(rng.uniform(0.8, 1.2))}
+        )  # fmt: skip
+    return MissionSpec.model_validate(
+        {
+            "name": f"random-{sites}-{seed}",
+            "map": {"size": [size, size], "cell_size": 10.0, "connectivity": 8,
+                    "georef": {"latitude": 49.49, "longitude": 0.11}},
+            "obstacles": obstacles,
+            "measurements": [{"id": m} for m in measurements],
+            "sites": site_list,
+            "robots": robot_list,
+        }
+    )  # fmt: skip
+
+
 def random_task(seed: int) -> Flown | None:
-    """One random mission, MinMax plan, one random UAV lost at a random time (None: the
-    mission was not flyable as generated)."""
+    """One random mission, MinMax plan (ga-lns at the in-flight re-plan's work bound, to save
+    time), one random UAV lost at a random share (5-95 %) of its predicted flight time (None:
+    the mission was not flyable as generated)."""
     rng = np.random.default_rng([seed, 15])
     sites, robots = int(rng.integers(10, 31)), int(rng.integers(3, 9))
     tasks = int(rng.integers(sites - 1, 2 * (sites - 1) + 1))
     try:
-        mission = build_mission(random_mission(seed, sites, tasks, robots, size=60))
-        plan = plan_mission(mission, objective="minmax", seed=0, cost_model="flight")
-    except (MissionError, ValueError):
-        return None
-    durations = route_durations(plan)
-    flying = sorted(r for r, d in durations.items() if d > 0.0)
+        mission = build_mission(random_mission(seed, sites, tasks, robots))
+        plan = plan_mission(
+            mission, objective="minmax", seed=0, cost_model="flight", **REPLAN_OPTIONS
+        )
+        predicted = predict_flight(plan)
+    except (MissionError, InfeasibleError, ValueError):
+        return None  # a walled-in site, no room for the pads
+    flying = sorted(
+        route.robot_id for route in predicted.robots if route.time_s > 0.0 and len(route.phases) > 2
+    )
     if not flying:
         return None
     robot = flying[int(rng.integers(len(flying)))]
-    at = float(rng.uniform(0.05, 0.95)) * durations[robot]
-    return fly(plan, f"{mission.name} {robot} at {at:.1f} s", _lose_at(robot, at), "decentralised",
-               seed)  # fmt: skip
+    at = float(rng.uniform(0.05, 0.95)) * predicted.robot(robot).time_s
+    label = f"{mission.name} ({sites} sites, {robots} robots) {robot} at {at:.1f} s"
+    return fly(plan, label, _lose_at(robot, at), "decentralised", seed)
 
 
 def main() -> None:
@@ -193,59 +251,68 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"{args.workers} workers (shared with other jobs)")  # fmt: skip
     started = time.perf_counter()
-    plan = laugui_plan()
-    durations = route_durations(plan)
-    print("Laugui MinMax plan, flight times without events:",
-          ", ".join(f"{r} {d:.1f} s" for r, d in durations.items()))  # fmt: skip
-    with ProcessPoolExecutor(args.workers, initializer=_init, initargs=(plan, durations)) as pool:
-        if "scenarios" in parts:
-            jobs = [(label, doc, mode) for label, doc in scenario_runs(durations)
-                    for mode in ("central", "decentralised")]  # fmt: skip
-            print(
-                "\n| scenario | replan | tasks | no survivor can do | makespan s | rounds "
-                "| agreed |"
-            )
-            print("| --- | --- | --- | --- | --- | --- | --- |")
-            for f in pool.map(scenario_task, jobs):
-                print(f"| {f.label} | {f.replan} | {f.performed}/{f.planned} "
-                      f"| {' '.join(f.impossible) or '-'} | {f.makespan_s:.1f} "
-                      f"| {','.join(map(str, f.rounds)) or '-'} "
-                      f"| {','.join(map(str, f.agreed)) or '-'} |")  # fmt: skip
-        if "ratio" in parts:
-            t0 = time.perf_counter()
-            jobs_r = [(s, mode, 0.1) for s in range(args.seeds)
-                      for mode in ("central", "decentralised")]  # fmt: skip
-            flown = list(pool.map(ratio_task, jobs_r))
-            central, dec = flown[0::2], flown[1::2]
-            ratios = np.array(
-                [d.makespan_s / c.makespan_s for c, d in zip(central, dec, strict=True)]
-            )
-            worst = int(np.argmax(ratios))
-            print(f"\nratio over {args.seeds} seeds (10 % loss): decentralised / central makespan "
-                  f"mean {ratios.mean():.3f}, median {np.median(ratios):.3f}, worst "
-                  f"{ratios.max():.3f} ({dec[worst].label}), best {ratios.min():.3f}; "
-                  f"share <= 1.10: {np.mean(ratios <= 1.10):.0%}")  # fmt: skip
-            for name, runs in (("central", central), ("decentralised", dec)):
-                print(f"  {name}: all tasks in {sum(f.performed == f.planned for f in runs)}/"
-                      f"{len(runs)}; twice {sum(f.twice for f in runs)}; below reserve "
-                      f"{sum(f.below_reserve for f in runs)}")  # fmt: skip
-            print(f"  transfers per re-plan: mean {np.mean([d.transfers for d in dec]):.2f}; "
-                  f"({time.perf_counter() - t0:.0f} s)")  # fmt: skip
-        if "consensus" in parts:
-            t0 = time.perf_counter()
-            print(
-                "\n| loss | runs | rounds min | mean | max | agreed | twice | below reserve | all tasks |"
-            )
-            print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-            for loss in (0.0, 0.1, 0.3):
-                runs = list(pool.map(ratio_task, [(s, "decentralised", loss)
-                                                  for s in range(args.consensus_seeds)]))  # fmt: skip
-                rounds = [r for f in runs for r in f.rounds]
-                print(f"| {loss:.0%} | {len(runs)} | {min(rounds)} | {np.mean(rounds):.1f} | "
-                      f"{max(rounds)} | {sum(all(f.agreed) for f in runs)}/{len(runs)} | "
-                      f"{sum(f.twice for f in runs)} | {sum(f.below_reserve for f in runs)} | "
-                      f"{sum(f.performed == f.planned for f in runs)}/{len(runs)} |")  # fmt: skip
-            print(f"({time.perf_counter() - t0:.0f} s)")
+    if parts & {"scenarios", "ratio", "consensus"}:
+        plan = laugui_plan()
+        durations = route_durations(plan)
+        print("Laugui MinMax plan, flight times without events:",
+              ", ".join(f"{r} {d:.1f} s" for r, d in durations.items()))  # fmt: skip
+        with ProcessPoolExecutor(
+            args.workers, initializer=_init, initargs=(plan, durations)
+        ) as pool:
+            if "scenarios" in parts:
+                jobs = [(label, doc, mode) for label, doc in scenario_runs(durations)
+                        for mode in ("central", "decentralised")]  # fmt: skip
+                print(
+                    "\n| scenario | replan | tasks | no survivor can do | makespan s | rounds "
+                    "| agreed |"
+                )
+                print("| --- | --- | --- | --- | --- | --- | --- |")
+                for f in pool.map(scenario_task, jobs):
+                    print(f"| {f.label} | {f.replan} | {f.performed}/{f.planned} "
+                          f"| {' '.join(f.impossible) or '-'} | {f.makespan_s:.1f} "
+                          f"| {','.join(map(str, f.rounds)) or '-'} "
+                          f"| {','.join(map(str, f.agreed)) or '-'} |")  # fmt: skip
+            if "ratio" in parts:
+                t0 = time.perf_counter()
+                jobs_r = [(s, mode, 0.1) for s in range(args.seeds)
+                          for mode in ("central", "decentralised")]  # fmt: skip
+                flown = list(pool.map(ratio_task, jobs_r))
+                central, dec = flown[0::2], flown[1::2]
+                ratios = np.array(
+                    [d.makespan_s / c.makespan_s for c, d in zip(central, dec, strict=True)]
+                )
+                worst = int(np.argmax(ratios))
+                print(f"\nratio over {args.seeds} seeds (10 % loss): decentralised / central makespan "
+                      f"mean {ratios.mean():.3f}, median {np.median(ratios):.3f}, worst "
+                      f"{ratios.max():.3f} ({dec[worst].label}), best {ratios.min():.3f}; "
+                      f"share <= 1.10: {np.mean(ratios <= 1.10):.0%}")  # fmt: skip
+                for name, runs in (("central", central), ("decentralised", dec)):
+                    print(f"  {name}: all tasks in {sum(f.performed == f.planned for f in runs)}/"
+                          f"{len(runs)}, every doable task in {sum(f.doable_done for f in runs)}/"
+                          f"{len(runs)}; task twice {sum(f.twice for f in runs)}; below reserve "
+                          f"{sum(f.below_reserve for f in runs)}; agreed "
+                          f"{sum(all(f.agreed) for f in runs)}")  # fmt: skip
+                print(f"  transfers per re-plan: mean {np.mean([d.transfers for d in dec]):.2f}; "
+                      f"({time.perf_counter() - t0:.0f} s)")  # fmt: skip
+            if "consensus" in parts:
+                t0 = time.perf_counter()
+                print("\n| loss | runs | rounds min | mean | max | agreed | task twice | below reserve "
+                      "| every doable task |")  # fmt: skip
+                print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+                for loss in (0.0, 0.1, 0.3):
+                    if loss == 0.1 and "ratio" in parts:
+                        runs = dec  # the ratio part's decentralised runs are at 10 %
+                    else:
+                        seeds = range(args.consensus_seeds)
+                        runs = list(
+                            pool.map(ratio_task, [(s, "decentralised", loss) for s in seeds])
+                        )
+                    rounds = [r for f in runs for r in f.rounds]
+                    print(f"| {loss:.0%} | {len(runs)} | {min(rounds)} | {np.mean(rounds):.1f} | "
+                          f"{max(rounds)} | {sum(all(f.agreed) for f in runs)}/{len(runs)} | "
+                          f"{sum(f.twice for f in runs)} | {sum(f.below_reserve for f in runs)} | "
+                          f"{sum(f.doable_done for f in runs)}/{len(runs)} |")  # fmt: skip
+                print(f"({time.perf_counter() - t0:.0f} s)")
     if "random" in parts:
         t0 = time.perf_counter()
         with ProcessPoolExecutor(args.workers, initializer=_init, initargs=(None, {})) as pool:
