@@ -97,7 +97,11 @@ def test_a_lost_uav_s_tasks_are_all_performed_after_a_decentralised_auction(
     assert len(_performed(lost_decentralised)) == 15  # each task once
     (entry,) = summary["reallocations"]
     assert entry["agreed"] is True
-    assert 1 <= entry["rounds"] <= round_cap(15, MESH_LOSS)
+    # The auction, then the transfer and settling rounds, each capped (docs/fleet.md).
+    cap = round_cap(15, MESH_LOSS)
+    assert 1 <= entry["auction_rounds"] <= cap
+    assert 1 <= entry["exchange_rounds"] <= 2 * cap
+    assert entry["rounds"] == entry["auction_rounds"] + entry["exchange_rounds"] <= 3 * cap
     assert 0 <= entry["dropped"] <= entry["messages"]
     moved = {m["task"]: (m["from"], m["to"]) for m in entry["tasks_moved"]}
     for u in lost_open_loop.summary["undone"]:
