@@ -169,7 +169,9 @@ class _Trader:
         self.version[newer] = message.version[newer]
         self.owner[newer] = message.owner[newer]
         for t, bidder in list(self.frozen.items()):
-            if self.owner[t] != self.k or message.sender == bidder:  # the bidder has it: leave it out
+            if (
+                self.owner[t] != self.k or message.sender == bidder
+            ):  # the bidder has it: leave it out
                 del self.frozen[t]
         lost = {t for t in self.tasks if self.owner[t] != self.k}
         if lost:
