@@ -315,21 +315,28 @@ def main() -> None:
                 print(f"({time.perf_counter() - t0:.0f} s)")
     if "random" in parts:
         t0 = time.perf_counter()
+        results: list[Flown] = []
         with ProcessPoolExecutor(args.workers, initializer=_init, initargs=(None, {})) as pool:
-            results = [f for f in pool.map(random_task, range(args.runs)) if f is not None]
+            for n, f in enumerate(pool.map(random_task, range(args.runs))):
+                if f is None:
+                    continue
+                results.append(f)
+                ok = sum(r.doable_done for r in results)
+                print(f"  run {n}: {f.label}: {f.performed}/{f.planned} tasks, doable all done "
+                      f"{f.doable_done}, undone named {f.undone_named}, no survivor can do "
+                      f"{' '.join(f.impossible) or '-'}, rounds {f.rounds}, agreed {f.agreed}; "
+                      f"so far {ok}/{len(results)} ({time.perf_counter() - t0:.0f} s)",
+                      flush=True)  # fmt: skip
         ok = sum(f.doable_done for f in results)
         print(f"\nrandom missions: {len(results)} flown of {args.runs} generated; every doable "
               f"task performed in {ok}/{len(results)} ({ok / max(1, len(results)):.1%}); undone "
               f"tasks named with a reason in {sum(f.undone_named for f in results)}/"
               f"{len(results)}; tasks undone in all: "
-              f"{sum(f.planned - f.performed for f in results)}; twice "
+              f"{sum(f.planned - f.performed for f in results)}; task twice "
               f"{sum(f.twice for f in results)}; below reserve "
               f"{sum(f.below_reserve for f in results)}; agreed "
               f"{sum(all(f.agreed) for f in results)}/{len(results)} "
               f"({time.perf_counter() - t0:.0f} s)")  # fmt: skip
-        for f in results:
-            if not f.doable_done:
-                print(f"  missed a doable task: {f.label}")
     print(f"\ntotal {time.perf_counter() - started:.0f} s")
 
 
