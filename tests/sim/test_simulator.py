@@ -96,22 +96,26 @@ def test_no_uav_enters_an_obstacle_cell_with_gps_noise_in_calm_air(noisy: Flight
 
 
 def test_a_leg_from_a_contour_point_keeps_the_clearance(plan: MissionPlan) -> None:
-    # r2 ends its inspection of a4 at a contour point east of the site centre; the straight
-    # line from there to the leg's next waypoint runs closer than the clearance to the wall
-    # east of the leg, so the leg starts back over the site centre instead.
+    # r4 ends its inspection of a6 (a contour shrunk to 1 m by the wall east of it) at the
+    # contour point east of the site centre; the straight line from there to the leg's next
+    # waypoint runs closer than the clearance to that wall, so the leg starts back over the
+    # site centre instead.
     clear = 4.5
     mission, routes = plan_routes(plan)
     core = FlightCore(
         mission, routes, rng=np.random.default_rng(0), params=SimulationParams(clearance_m=clear)
     )
-    i = next(k for k, r in enumerate(routes) if r.robot_id == "r2")
+    i = next(k for k, r in enumerate(routes) if r.robot_id == "r4")
     state, grid = core.state, mission.grid
-    state.leg[i] = next(n for n, leg in enumerate(routes[i].legs) if leg.origin == 3)
+    a6 = mission.site_index("a6")
+    state.leg[i] = next(n for n, leg in enumerate(routes[i].legs) if leg.origin == a6)
     wps = routes[i].legs[state.leg[i]].waypoints
-    here = np.array([88.0, 49.0, 30.0])
+    here = np.array([*(np.array(grid.centre_m(mission.sites[a6].cell)) + [1.0, 0.0]), 30.0])
     assert not segment_clearance_ok(grid, here[:2], wps[1], clear)
     state._start_leg(i, here)
-    assert segment_clearance_ok(grid, here[:2], wps[state.waypoint[i]], clear)
+    # Back to the leg's first point, the site centre 1 m away, from which the leg was checked.
+    assert state.waypoint[i] == 0 and np.allclose(wps[0], grid.centre_m(mission.sites[a6].cell))
+    assert segment_clearance_ok(grid, wps[0], wps[1], clear)
 
 
 @pytest.mark.parametrize("run", ["noisy", "exact_gps"])
