@@ -234,3 +234,23 @@ def test_flyable_paths_never_enter_a_blocked_cell_and_are_no_nearer_than_the_cen
             assert _euclid_clearance(grid, inner[far_from_ends]).min() >= 0.45 * CELL - 0.35
         checked += 1
     assert checked >= 20
+
+
+def test_pads_keep_the_preferred_clearance_where_the_map_allows() -> None:
+    # A depot 15 m from the map's east edge: the first circle tried puts a pad 5 m from the
+    # edge, which the quarter-cell rule accepts; the pads turn to keep PREFERRED_CLEARANCE_M
+    # from it instead (a UAV holding its fix over a pad 5 m from the edge strayed off the map
+    # with a 5.5 m GPS error).
+    grid = _grid(np.zeros((10, 10), dtype=bool))
+    depot = np.array(grid.centre_m((8, 5)))
+    first_east = depot + np.array([10.0, 0.0])
+    assert segment_clearance_ok(grid, first_east, first_east, CELL / 4)
+    pads = depot_pads(grid, depot, 3, 10.0, 10.0)
+    assert distance_to_blocked(grid, pads, 50.0).min() >= PREFERRED_CLEARANCE_M
+    assert np.all(np.linalg.norm(pads - depot, axis=1) >= 10.0 - 1e-9)
+    # A corridor one cell wide leaves no such room: the quarter-cell rule still places them.
+    blocked = np.ones((3, 12), dtype=bool)
+    blocked[1, :] = False
+    narrow = _grid(blocked)
+    pads = depot_pads(narrow, np.array(narrow.centre_m((6, 1))), 2, 10.0, 10.0)
+    assert distance_to_blocked(narrow, pads, 50.0).min() >= CELL / 4

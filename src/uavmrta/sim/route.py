@@ -169,25 +169,27 @@ def depot_pads(
 
     One UAV takes off from the depot centre itself. Several are spread evenly on a circle
     whose radius is at least ``min_radius_m`` and gives a chord of at least ``min_spacing_m``
-    between neighbours; the circle is turned (and grown) until every pad lies at least a
-    quarter cell inside free cells and sees the depot centre in a straight line.
+    between neighbours; the circle is turned (and grown) until every pad lies
+    `PREFERRED_CLEARANCE_M` inside free cells (a UAV holding its fix over a pad a quarter cell
+    from the map's edge strayed off it on take-off, with a 5.5 m GPS error), else at least a
+    quarter cell, and sees the depot centre in a straight line.
     """
     centre = np.asarray(depot_xy, dtype=float)[:2]
     if count <= 1:
         return centre[None, :].copy() if count == 1 else np.zeros((0, 2))
     radius = max(min_radius_m, min_spacing_m / (2.0 * math.sin(math.pi / count)))
-    quarter = grid.cell_size / 4.0
-    for grow in range(8):
-        r = radius * (1.0 + 0.25 * grow)
-        for turn in np.linspace(0.0, 2.0 * math.pi / count, 24, endpoint=False):
-            angles = turn + 2.0 * math.pi * np.arange(count) / count
-            pads = centre[None, :] + r * np.stack([np.cos(angles), np.sin(angles)], axis=1)
-            if all(
-                segment_clearance_ok(grid, p, p, quarter)
-                and segment_clearance_ok(grid, p, centre, 0.0)
-                for p in pads
-            ):
-                return np.asarray(pads, dtype=float)
+    for inside in (PREFERRED_CLEARANCE_M, grid.cell_size / 4.0):
+        for grow in range(8):
+            r = radius * (1.0 + 0.25 * grow)
+            for turn in np.linspace(0.0, 2.0 * math.pi / count, 24, endpoint=False):
+                angles = turn + 2.0 * math.pi * np.arange(count) / count
+                pads = centre[None, :] + r * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+                if all(
+                    segment_clearance_ok(grid, p, p, inside)
+                    and segment_clearance_ok(grid, p, centre, 0.0)
+                    for p in pads
+                ):
+                    return np.asarray(pads, dtype=float)
     raise ValueError(
         f"no room for {count} take-off pads of spacing {min_spacing_m} m around the depot at "
         f"({centre[0]:.1f}, {centre[1]:.1f}) m"
