@@ -110,7 +110,8 @@ def test_a_leg_from_a_contour_point_keeps_the_clearance(plan: MissionPlan) -> No
     a6 = mission.site_index("a6")
     state.leg[i] = next(n for n, leg in enumerate(routes[i].legs) if leg.origin == a6)
     wps = routes[i].legs[state.leg[i]].waypoints
-    here = np.array([*(np.array(grid.centre_m(mission.sites[a6].cell)) + [1.0, 0.0]), 30.0])
+    east_x, north_y = grid.centre_m(mission.sites[a6].cell)
+    here = np.array([east_x + 1.0, north_y, 30.0])
     assert not segment_clearance_ok(grid, here[:2], wps[1], clear)
     state._start_leg(i, here)
     # Back to the leg's first point, the site centre 1 m away, from which the leg was checked.

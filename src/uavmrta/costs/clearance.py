@@ -74,13 +74,17 @@ def _segment_clear_kernel(
     return True
 
 
-def distance_to_blocked(grid: Grid, points: ArrayLike, cap_m: float) -> np.ndarray:
+def distance_to_blocked(
+    grid: Grid, points: ArrayLike, cap_m: float, *, chebyshev: bool = False
+) -> np.ndarray:
     """Return each point's Euclidean distance to the blocked area, capped at ``cap_m``, m, (P,).
 
     ``points`` (P, 2) are (east, north) in metres from the grid origin; the blocked area is the
     blocked cells and everything outside the grid, so a point outside it is at 0. Exact (box
     distances to every blocked cell within ``cap_m``), not sampled: the route's centring
-    (`uavmrta.sim.route`) compares clearances a few decimetres apart.
+    (`uavmrta.sim.route`) compares clearances a few decimetres apart. ``chebyshev``: the
+    L-infinity distance instead, the one `segment_clearance_ok` tests (a blocked cell's corner
+    at 5 m east and 5 m north is 7.07 m away, but 5 m in that metric).
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     cs = grid.cell_size
@@ -103,7 +107,8 @@ def distance_to_blocked(grid: Grid, points: ArrayLike, cap_m: float) -> np.ndarr
                 continue
             gap_x = np.maximum(np.maximum(x * cs - pts[:, 0], pts[:, 0] - (x + 1) * cs), 0.0)
             gap_y = np.maximum(np.maximum(y * cs - pts[:, 1], pts[:, 1] - (y + 1) * cs), 0.0)
-            best = np.where(hit, np.minimum(best, np.hypot(gap_x, gap_y)), best)
+            gap = np.maximum(gap_x, gap_y) if chebyshev else np.hypot(gap_x, gap_y)
+            best = np.where(hit, np.minimum(best, gap), best)
     return best
 
 

@@ -121,15 +121,18 @@ def shortcut_path(
     segment passes `segment_clearance_ok` with ``clearance_m``, or the very next point if none
     does (so the raw path is the fallback). Repeated points are dropped. With ``preferred_m``
     a shortcut must also keep as far from the blocked area as the points it skips, up to
-    ``preferred_m``: it never brings the route nearer the walls than the path it replaces.
+    ``preferred_m`` (less a twentieth of a cell): it never brings the route nearer the walls
+    than the path it replaces. Within ``preferred_m`` of an end that is itself nearer the walls
+    (a pad or a site beside one) only ``clearance_m`` holds: a segment cannot be clearer than
+    where it starts, and the pad is reached straight, not over a via point.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     if pts.shape[0] == 0:
         return pts.copy()
     if preferred_m is not None:
-        # The ends may be a pad or a site next to a wall: only the points skipped count.
-        point_clear = distance_to_blocked(grid, pts, preferred_m)
-        point_clear[[0, -1]] = preferred_m
+        # In the metric `segment_clearance_ok` tests, so that ends and segments compare.
+        point_clear = distance_to_blocked(grid, pts, preferred_m, chebyshev=True)
+        slack, reach = 0.05 * grid.cell_size, preferred_m
     keep = [0]
     i = 0
     last = pts.shape[0] - 1
@@ -138,8 +141,13 @@ def shortcut_path(
         while j > i + 1:
             need = clearance_m
             if preferred_m is not None:
-                need = max(clearance_m, float(point_clear[i + 1 : j].min()) - 0.05 * grid.cell_size)
-            if segment_clearance_ok(grid, pts[i], pts[j], need):
+                need = max(clearance_m, float(point_clear[i + 1 : j].min()) - slack)
+            if segment_clearance_ok(grid, pts[i], pts[j], clearance_m) and (
+                preferred_m is None
+                or _clear_between(
+                    grid, pts[i], pts[j], need, point_clear[i] < need, point_clear[j] < need, reach
+                )
+            ):
                 break
             j -= 1
         keep.append(j)
@@ -156,6 +164,25 @@ def flyable_path(grid: Grid, points: FloatArray, clearance_m: float) -> FloatArr
     (`shortcut_path` with `PREFERRED_CLEARANCE_M`)."""
     centred = centred_points(grid, points, clearance_m, PREFERRED_CLEARANCE_M)
     return shortcut_path(grid, centred, clearance_m, PREFERRED_CLEARANCE_M)
+
+
+def _clear_between(
+    grid: Grid,
+    a: FloatArray,
+    b: FloatArray,
+    clearance_m: float,
+    trim_a: bool,
+    trim_b: bool,
+    reach_m: float,
+) -> bool:
+    # Whether segment a-b keeps ``clearance_m``, leaving out the first and last ``reach_m``
+    # metres where ``trim_a`` / ``trim_b`` (that end is nearer the walls than the clearance).
+    length = float(np.hypot(*(b - a)))
+    cut_a, cut_b = (reach_m if trim_a else 0.0), (reach_m if trim_b else 0.0)
+    if length <= cut_a + cut_b:
+        return True
+    u = (b - a) / length
+    return segment_clearance_ok(grid, a + cut_a * u, b - cut_b * u, clearance_m)
 
 
 def depot_pads(
