@@ -19,6 +19,7 @@ paper: pitch answers the forward error, roll the lateral one.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -155,6 +156,11 @@ class ControllerGains:
         ):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"ControllerGains.{name} must be > 0, got {getattr(self, name)}")
+
+    def at_cruise_speed(self, speed_m_s: float) -> ControllerGains:
+        """Return these gains with V-bar_xy set to a robot's cruise speed (the inner loop,
+        tuned on the velocity error, needs no change)."""
+        return dataclasses.replace(self, max_speed_xy_m_s=speed_m_s)
 
 
 @dataclass(frozen=True)

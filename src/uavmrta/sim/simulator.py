@@ -44,7 +44,7 @@ from uavmrta.sim.avoidance import (
     repulsive_velocity,
 )
 from uavmrta.sim.battery import Battery, VoltageMonitor
-from uavmrta.sim.control import CascadedController, ControllerGains
+from uavmrta.sim.control import CascadedController
 from uavmrta.sim.dynamics import AttitudeCommand, GustParams, MultirotorDynamics
 from uavmrta.sim.flight_logs import (
     FLIGHT_SUMMARY_FORMAT,
@@ -178,7 +178,7 @@ class FlightCore:
         for i, r in enumerate(routes):
             groups.setdefault(mission.robots[r.robot].speed, []).append(i)
         self._controllers = [
-            (np.array(idx), CascadedController(len(idx), _with_speed(p.gains, speed)))
+            (np.array(idx), CascadedController(len(idx), p.gains.at_cruise_speed(speed)))
             for speed, idx in groups.items()
         ]
         self._power_model = RotaryWingPower(airframes)
@@ -785,12 +785,6 @@ def _in_words(status: ExitStatus | None) -> str:
 def _bearing(a: FloatArray, b: FloatArray) -> float:
     d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
     return math.atan2(d[1], d[0]) if np.hypot(*d) > 1e-9 else 0.0
-
-
-def _with_speed(gains: ControllerGains, speed: float) -> ControllerGains:
-    from dataclasses import replace
-
-    return replace(gains, max_speed_xy_m_s=speed)
 
 
 def _estimated_duration(route: RobotRoute, mission: Mission, p: SimulationParams) -> float:
