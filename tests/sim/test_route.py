@@ -47,6 +47,27 @@ def _linf_clearance(grid: Grid, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.minimum(to_cells, to_edge).min())
 
 
+def _random_cell_path(
+    rng: np.random.Generator, density: float, connectivity: int
+) -> tuple[Grid, np.ndarray | None]:
+    """A random 12 x 14 map and the cell centres of a Dijkstra path between two free cells
+    (None when they are not connected)."""
+    blocked = rng.random((12, 14)) < density
+    grid = _grid(blocked, connectivity)
+    free = np.flatnonzero(~blocked.reshape(-1))
+    a, b = rng.choice(free, size=2, replace=False)
+    graph = grid_graph(blocked, connectivity)  # type: ignore[arg-type]
+    dist, pred = scipy.sparse.csgraph.dijkstra(
+        graph, directed=False, indices=int(a), return_predecessors=True
+    )
+    if not np.isfinite(dist[b]):
+        return grid, None
+    nodes = [int(b)]
+    while nodes[-1] != a:
+        nodes.append(int(pred[nodes[-1]]))
+    return grid, cell_centres(grid, [grid.cell(v) for v in reversed(nodes)])
+
+
 def _enters_blocked(grid: Grid, a: np.ndarray, b: np.ndarray) -> bool:
     t = np.linspace(0.0, 1.0, 2000)
     pts = a[None, :] + t[:, None] * (b - a)[None, :]
@@ -76,21 +97,9 @@ def test_shortcuts_never_cross_an_obstacle_cell_on_random_grids(connectivity: in
     rng = np.random.default_rng(1)
     checked = 0
     for _ in range(40):
-        blocked = rng.random((12, 14)) < 0.28
-        grid = _grid(blocked, connectivity)
-        free = np.flatnonzero(~blocked.reshape(-1))
-        a, b = rng.choice(free, size=2, replace=False)
-        graph = grid_graph(blocked, connectivity)  # type: ignore[arg-type]
-        dist, pred = scipy.sparse.csgraph.dijkstra(
-            graph, directed=False, indices=int(a), return_predecessors=True
-        )
-        if not np.isfinite(dist[b]):
+        grid, raw = _random_cell_path(rng, 0.28, connectivity)
+        if raw is None:
             continue
-        nodes = [int(b)]
-        while nodes[-1] != a:
-            nodes.append(int(pred[nodes[-1]]))
-        cells = [grid.cell(v) for v in reversed(nodes)]
-        raw = cell_centres(grid, cells)
         clearance = 0.3 * CELL
         smooth = shortcut_path(grid, raw, clearance)
         assert np.allclose(smooth[0], raw[0]) and np.allclose(smooth[-1], raw[-1])
@@ -203,20 +212,9 @@ def test_flyable_paths_never_enter_a_blocked_cell_and_are_no_nearer_than_the_cen
     rng = np.random.default_rng(7)
     checked = 0
     for _ in range(40):
-        blocked = rng.random((12, 14)) < 0.22
-        grid = _grid(blocked, connectivity)
-        free = np.flatnonzero(~blocked.reshape(-1))
-        a, b = rng.choice(free, size=2, replace=False)
-        graph = grid_graph(blocked, connectivity)  # type: ignore[arg-type]
-        dist, pred = scipy.sparse.csgraph.dijkstra(
-            graph, directed=False, indices=int(a), return_predecessors=True
-        )
-        if not np.isfinite(dist[b]) or dist[b] < 3:
+        grid, raw = _random_cell_path(rng, 0.22, connectivity)
+        if raw is None or len(raw) < 4:
             continue
-        nodes = [int(b)]
-        while nodes[-1] != a:
-            nodes.append(int(pred[nodes[-1]]))
-        raw = cell_centres(grid, [grid.cell(v) for v in reversed(nodes)])
         path = flyable_path(grid, raw, 0.45 * CELL)
         assert np.allclose(path[[0, -1]], raw[[0, -1]])
         for p, q in itertools.pairwise(path):

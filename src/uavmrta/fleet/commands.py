@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from uavmrta.costs.dijkstra import map_paths
 from uavmrta.mission.model import Cell, Grid
+from uavmrta.planning.remaining import nearest_free_cell
 from uavmrta.sim.mission_state import MissionState, Phase
 from uavmrta.sim.route import rerouted
 from uavmrta.sim.simulator import FlightCore
@@ -167,8 +168,8 @@ def _home_leg(
     mask = grid.blocked.copy()
     for x, y in no_fly:
         mask[y, x] = True
-    start = _free_cell(mask, _cell_at(grid, start_xy))
-    pad = _free_cell(mask, _cell_at(grid, pad_xy))
+    start = nearest_free_cell(mask, _cell_at(grid, start_xy))
+    pad = nearest_free_cell(mask, _cell_at(grid, pad_xy))
     nodes = np.array([grid.node(pad), grid.node(start)], dtype=np.int64)
     paths = map_paths(mask, grid.connectivity == 8, nodes)
     path = paths.leg(1, 0, grid.nx, nodes)
@@ -186,16 +187,3 @@ def _cell_at(grid: Grid, xy: FloatArray) -> Cell:
     x = int(np.clip(math.floor(float(xy[0]) / grid.cell_size), 0, grid.nx - 1))
     y = int(np.clip(math.floor(float(xy[1]) / grid.cell_size), 0, grid.ny - 1))
     return (x, y)
-
-
-def _free_cell(mask: NDArray[np.bool_], cell: Cell) -> Cell:
-    """Return ``cell``, or the nearest free one when it is blocked (a UAV pushed over an
-    obstacle cell): the path home starts from where it can fly."""
-    x, y = cell
-    if not mask[y, x]:
-        return cell
-    free = np.argwhere(~mask)
-    if free.size == 0:
-        return cell
-    nearest = free[np.argmin((free[:, 1] - x) ** 2 + (free[:, 0] - y) ** 2)]
-    return (int(nearest[1]), int(nearest[0]))

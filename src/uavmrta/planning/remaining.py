@@ -229,7 +229,7 @@ def _robot_maps(
         mask = grid.blocked.copy()
         for x, y in (*no_fly, *extra):
             mask[y, x] = True
-        starts = [_free_cell(mask, survivors[n].cell) for n in members]
+        starts = [nearest_free_cell(mask, survivors[n].cell) for n in members]
         nodes = np.array([*site_nodes, *(grid.node(c) for c in starts)], dtype=np.int64)
         paths = map_paths(mask, grid.connectivity == 8, nodes)
         for j, n in enumerate(members):
@@ -245,9 +245,10 @@ def _sub_paths(paths: MapPaths, index: NDArray[np.int64]) -> MapPaths:
     return MapPaths(paths.distance[sub], paths.moves, paths.start[sub], paths.end[sub])
 
 
-def _free_cell(mask: NDArray[np.bool_], cell: Cell) -> Cell:
+def nearest_free_cell(mask: NDArray[np.bool_], cell: Cell) -> Cell:
     """Return ``cell``, or the nearest free cell when it is blocked (a UAV over a cell an event
-    just blocked, or pushed over an obstacle cell): the re-plan starts from where it can fly."""
+    just blocked, or pushed over an obstacle cell): a re-plan, or a return to launch, starts
+    from where it can fly."""
     x, y = cell
     if not mask[y, x]:
         return cell
