@@ -38,6 +38,7 @@ from uavmrta.fleet.packet import TelemetryPacket
 from uavmrta.fleet.runner import FleetConfig, run_fleet
 from uavmrta.fleet.transport import DEFAULT_GROUP, MulticastTransport
 from uavmrta.planning.mission_plan import MissionPlan
+from uavmrta.sim.dynamics import GpsNoiseParams
 from uavmrta.sim.mission_state import ExitStatus
 from uavmrta.sim.simulator import simulate
 
@@ -292,9 +293,15 @@ def test_mavlink_stream_decodes_into_positions_and_battery(
         span_s = (max(boot) - min(boot)) / 1e3
         assert matched >= 5 and matched >= 3.0 * span_s, (matched, span_s)
         print(f"{robot}: {matched} positions, {len(msgs)} MAVLink messages")
-        heights = [m.relative_alt / 1e3 for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"]
-        # each UAV at its altitude layer (the fleet's default, as the export's)
-        assert max(heights) == pytest.approx(summary["altitudes_m"][robot], abs=3.0)
+        heights = np.array(
+            [m.relative_alt / 1e3 for m in msgs if m.get_type() == "GLOBAL_POSITION_INT"]
+        )
+        # Each UAV at its altitude layer (the fleet's default, as the export's). The height is
+        # the fix's above the home fixed at take-off: the receiver's vertical bias (3 m sd,
+        # drifting over the flight) moves it, so the cruise's median is compared, within 3 sd.
+        cruise = heights[heights > 0.8 * heights.max()]
+        bias_sd = GpsNoiseParams().bias_sigma_m[2]
+        assert np.median(cruise) == pytest.approx(summary["altitudes_m"][robot], abs=3 * bias_sd)
         final = [m for m in msgs if m.get_type() == "BATTERY_STATUS"][-1]
         assert final.battery_remaining < 100
         # Numbered as the exported items (1 Hz of wall time: not every item is seen), in order.
